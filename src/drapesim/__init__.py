@@ -1,0 +1,12 @@
+"""drapesim: forming simulation of dry engineering fabrics (bi-axial NCF first).
+
+The package is organised as the developers' architecture guide suggests:
+``materials`` (constitutive laws), ``characterise`` (picture-frame data reduction),
+``io`` (file readers and writers) and ``cli`` (the ``drapesim`` command).
+"""
+
+__version__ = "0.1.0"
+
+from drapesim.errors import InputError  # noqa: E402
+
+__all__ = ["InputError", "__version__"]

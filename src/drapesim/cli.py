@@ -1,0 +1,113 @@
+"""The ``drapesim`` command: parse, call the API, print. No physics here."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from drapesim import __version__
+from drapesim.errors import InputError
+
+app = typer.Typer(
+    name="drapesim",
+    help="Forming simulation of dry engineering fabrics (bi-axial NCF with pillar stitch).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+_err = Console(stderr=True, highlight=False, soft_wrap=True)
+_out = Console(highlight=False, soft_wrap=True)
+
+EXIT_INPUT_ERROR = 2
+
+
+def user_errors(func):
+    """Turn an InputError into one line on stderr and exit code 2."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except InputError as exc:
+            _err.print(f"error: {exc}", markup=False)
+            raise typer.Exit(EXIT_INPUT_ERROR) from None
+
+    return wrapper
+
+
+def _version(value: bool):
+    if value:
+        _out.print(f"drapesim {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+):
+    """drapesim: calibrate fabrics, simulate picture-frame tests and forming."""
+
+
+@app.command()
+@user_errors
+def characterise(
+    manifest: Annotated[Path, typer.Argument(help="Manifest TOML listing the raw test "
+                                             "CSV files ([frame], [[test]]).")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
+        "results/characterise"),
+):
+    """Calibrate a fabric from raw picture-frame tests (spec §2).
+
+    Writes material.toml, curves.csv, tests.png, decomposition.png, fit.png and
+    summary.json to OUT.
+    """
+    from drapesim.characterise import characterise as run
+
+    summary = run(manifest, out)
+    st = summary["stitch"]
+    coeffs = ", ".join(f"{c:.2f}" for c in summary["yarn_rotation"]["coefficients_N_per_m"])
+    _out.print(f"tests used: {summary['tests_used']}, rejected: "
+               f"{', '.join(summary['tests_rejected']) or 'none'}")
+    for r in summary["rejections"]:
+        _out.print(f"  {r['file']} ({r['group']}): {r['reason']}")
+    _out.print(f"yarn rotation c1..c5 [N/m]: {coeffs}")
+    _out.print(f"stitch: slack {st['slack_rad']:.3f} rad, damage onset "
+               f"{st['damage_onset_rad']:.3f} rad, failure {st['failure_rad']:.3f} rad, "
+               f"peak {st['peak_N_per_m']:.0f} N/m")
+    _out.print(f"fit RMSE: {summary['fit_rmse_percent']:.2f} % of peak")
+    _out.print(f"results in {out}")
+
+
+@app.command()
+@user_errors
+def material(
+    name: Annotated[str, typer.Argument(help="Shipped material name or material TOML.")] =
+    "fcim359",
+):
+    """Show a material: its parameters and F_norm at a few shear angles."""
+    import numpy as np
+
+    from drapesim.materials import load_material
+
+    fab = load_material(name)
+    _out.print(f"{fab.name}: {fab.description}")
+    _out.print(f"  E = {fab.young_modulus_Pa / 1e9:g} GPa, t = {fab.thickness_m * 1e3:g} mm, "
+               f"ρ_A = {fab.areal_density_kg_per_m2 * 1e3:g} g/m², κ = "
+               f"{fab.compression_ratio:g}, shear law: {fab.shear.kind}")
+    for g in np.round(np.linspace(-1.0, 1.0, 9), 3):
+        _out.print(f"  γ = {g:+.2f} rad: F_norm = {float(fab.shear.fnorm(g)):9.1f} N/m")
+
+
+def main() -> None:
+    """Console entry point."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        _err.print("interrupted")
+        sys.exit(130)

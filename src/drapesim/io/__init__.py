@@ -1,0 +1,1 @@
+"""Readers and writers at the edges: TOML inputs, CSV data, result files."""

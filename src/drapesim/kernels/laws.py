@@ -1,0 +1,203 @@
+"""Shear and tension laws of spec §3 as numba functions of scalars and arrays.
+
+Every shear law drapesim knows (NCF pillar stitch, woven, tabulated) is packed into one
+composite form so that a membrane kernel calls a single function without branching on
+Python objects::
+
+    F_norm(γ, γ_max) = Σ_k poly[k-1] γ^k              (yarn rotation polynomial)
+                     + H(γ; table_x, table_y, table_d)  (monotone cubic Hermite table)
+                     + F_stitch(γ, γ_max; stitch)       (bilinear stitch with damage)
+
+Arguments shared by the functions below (all float64):
+
+- ``poly``: shape [n], coefficient of γ^(k) at index k-1, N/m; no constant term.
+- ``stitch``: shape [4] = (slack_rad, damage_onset_rad, failure_rad, peak_N_per_m);
+  ``peak_N_per_m == 0`` means no stitch.
+- ``table_x``, ``table_y``, ``table_d``: shape [m] knots γ (rad, increasing), F_norm at the
+  knots (N/m) and the Hermite slopes dF/dγ there (N/m/rad); m == 0 means no table.
+  Outside the knots the table continues linearly with its end slopes.
+- ``gamma_max``: the largest shear angle reached so far (rad, ≥ 0), the stitch history.
+  The functions use ``max(gamma_max, gamma)`` so that a caller on a loading path may
+  pass the history from before the step.
+
+Units: γ in rad, F_norm in N/m, the moment C in N/m (= J/m² per rad), energies in J/m²
+of reference area.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# 10-point Gauss-Legendre rule: exact for polynomials of degree 19, so a quintic times
+# cos γ on |γ| < 1.5 integrates to round-off (the Taylor remainder is ~1e-15).
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(10)
+
+STITCH_SLACK = 0
+STITCH_ONSET = 1
+STITCH_FAILURE = 2
+STITCH_PEAK = 3
+
+
+@njit(cache=True)
+def poly_value(poly, gamma):
+    """Σ_k poly[k-1]·γ^k (Horner), N/m."""
+    s = 0.0
+    for k in range(poly.shape[0] - 1, -1, -1):
+        s = (s + poly[k]) * gamma
+    return s
+
+
+@njit(cache=True)
+def table_value(table_x, table_y, table_d, gamma):
+    """Cubic Hermite interpolation of the table at γ, N/m (0 for an empty table)."""
+    m = table_x.shape[0]
+    if m == 0:
+        return 0.0
+    if gamma <= table_x[0]:
+        return table_y[0] + table_d[0] * (gamma - table_x[0])
+    if gamma >= table_x[m - 1]:
+        return table_y[m - 1] + table_d[m - 1] * (gamma - table_x[m - 1])
+    i = np.searchsorted(table_x, gamma) - 1
+    h = table_x[i + 1] - table_x[i]
+    t = (gamma - table_x[i]) / h
+    t2 = t * t
+    t3 = t2 * t
+    return ((2.0 * t3 - 3.0 * t2 + 1.0) * table_y[i]
+            + (t3 - 2.0 * t2 + t) * h * table_d[i]
+            + (-2.0 * t3 + 3.0 * t2) * table_y[i + 1]
+            + (t3 - t2) * h * table_d[i + 1])
+
+
+@njit(cache=True)
+def stitch_intact_fraction(gamma_max, stitch):
+    """Surviving stitch fraction 1 − D for the history γ_max (spec §3), in [0, 1]."""
+    slack = stitch[STITCH_SLACK]
+    onset = stitch[STITCH_ONSET]
+    failure = stitch[STITCH_FAILURE]
+    peak = stitch[STITCH_PEAK]
+    if peak == 0.0 or gamma_max < onset:
+        return 1.0
+    if gamma_max >= failure:
+        return 0.0
+    loading = peak * (gamma_max - slack) / (onset - slack)
+    envelope = peak * (failure - gamma_max) / (failure - onset)
+    return envelope / loading
+
+
+@njit(cache=True)
+def stitch_fnorm(gamma, gamma_max, stitch):
+    """Stitch contribution to F_norm, N/m: (1 − D)·max(k·γ + b, 0), zero for γ ≤ slack."""
+    peak = stitch[STITCH_PEAK]
+    slack = stitch[STITCH_SLACK]
+    if peak == 0.0 or gamma <= slack:
+        return 0.0
+    intact = stitch_intact_fraction(max(gamma_max, gamma), stitch)
+    slope = peak / (stitch[STITCH_ONSET] - slack)
+    return intact * slope * (gamma - slack)
+
+
+@njit(cache=True)
+def shear_fnorm(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
+    """Normalised shear force F_norm(γ, γ_max), N/m."""
+    return (poly_value(poly, gamma) + table_value(table_x, table_y, table_d, gamma)
+            + stitch_fnorm(gamma, gamma_max, stitch))
+
+
+@njit(cache=True)
+def shear_moment(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
+    """Energy-consistent shear moment C = ∂Ψ_s/∂γ = F_norm(γ)·cos γ, N/m."""
+    return shear_fnorm(gamma, gamma_max, poly, stitch, table_x, table_y,
+                       table_d) * math.cos(gamma)
+
+
+@njit(cache=True)
+def _yarn_moment_integral_segment(a, b, poly, table_x, table_y, table_d):
+    """∫_a^b (poly + table)(g)·cos g dg on a segment where the integrand is smooth."""
+    half = 0.5 * (b - a)
+    mid = 0.5 * (b + a)
+    s = 0.0
+    for q in range(_GAUSS_X.shape[0]):
+        g = mid + half * _GAUSS_X[q]
+        f = poly_value(poly, g) + table_value(table_x, table_y, table_d, g)
+        s += _GAUSS_W[q] * f * math.cos(g)
+    return s * half
+
+
+@njit(cache=True)
+def _yarn_moment_integral(a, b, poly, table_x, table_y, table_d):
+    """∫_a^b (poly + table)(g)·cos g dg for a ≤ b, split at the table knots."""
+    total = 0.0
+    lo = a
+    for j in range(table_x.shape[0]):
+        x = table_x[j]
+        if lo < x < b:
+            total += _yarn_moment_integral_segment(lo, x, poly, table_x, table_y, table_d)
+            lo = x
+    total += _yarn_moment_integral_segment(lo, b, poly, table_x, table_y, table_d)
+    return total
+
+
+@njit(cache=True)
+def shear_energy(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
+    """Stored shear energy Ψ_s(γ) = ∫_0^γ C dγ', J/m², damage frozen at max(γ_max, γ).
+
+    With the history held fixed, ∂Ψ_s/∂γ equals :func:`shear_moment`. Energy dissipated
+    by stitch damage is not part of the stored energy (the solver accounts it as the
+    difference between work done and energy stored).
+    """
+    if gamma >= 0.0:
+        yarn = _yarn_moment_integral(0.0, gamma, poly, table_x, table_y, table_d)
+    else:
+        yarn = -_yarn_moment_integral(gamma, 0.0, poly, table_x, table_y, table_d)
+    peak = stitch[STITCH_PEAK]
+    slack = stitch[STITCH_SLACK]
+    if peak == 0.0 or gamma <= slack:
+        return yarn
+    intact = stitch_intact_fraction(max(gamma_max, gamma), stitch)
+    slope = peak / (stitch[STITCH_ONSET] - slack)
+    # ∫_s^γ (g − s) cos g dg = (γ − s) sin γ + cos γ − cos s
+    lin = (gamma - slack) * math.sin(gamma) + math.cos(gamma) - math.cos(slack)
+    return yarn + intact * slope * lin
+
+
+@njit(cache=True)
+def yarn_tension(strain, tension_stiffness, compression_ratio):
+    """Yarn tension per unit width T = E·t·ε (ε ≥ 0) or κ·E·t·ε (ε < 0), N/m."""
+    if strain >= 0.0:
+        return tension_stiffness * strain
+    return compression_ratio * tension_stiffness * strain
+
+
+@njit(cache=True)
+def yarn_energy(strain, tension_stiffness, compression_ratio):
+    """Stored yarn energy per unit reference area Ψ_f = ½·E·t·ε² (× κ in compression), J/m²."""
+    e = 0.5 * tension_stiffness * strain * strain
+    if strain >= 0.0:
+        return e
+    return compression_ratio * e
+
+
+@njit(cache=True)
+def evaluate_on_array(gammas, gamma_maxes, quantity, poly, stitch, table_x, table_y,
+                      table_d, out):
+    """Fill ``out`` [n] with a law quantity at ``gammas`` [n] and histories [n].
+
+    quantity: 0 = F_norm, 1 = moment C, 2 = stored energy, 3 = stitch part of F_norm,
+    4 = intact stitch fraction 1 − D at the history max(γ_max, γ).
+    """
+    for i in range(gammas.shape[0]):
+        g = gammas[i]
+        gm = gamma_maxes[i]
+        if quantity == 0:
+            out[i] = shear_fnorm(g, gm, poly, stitch, table_x, table_y, table_d)
+        elif quantity == 1:
+            out[i] = shear_moment(g, gm, poly, stitch, table_x, table_y, table_d)
+        elif quantity == 2:
+            out[i] = shear_energy(g, gm, poly, stitch, table_x, table_y, table_d)
+        elif quantity == 3:
+            out[i] = stitch_fnorm(g, gm, stitch)
+        else:
+            out[i] = stitch_intact_fraction(max(gm, g), stitch)

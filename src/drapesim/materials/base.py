@@ -1,0 +1,140 @@
+"""Python-level material objects; they unpack to the scalars and arrays the kernels take."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drapesim.kernels import laws
+
+_EMPTY = np.zeros(0)
+
+
+@dataclass(frozen=True)
+class StitchLaw:
+    """Bilinear pillar-stitch law (spec §2–3): slack, linear loading to the peak at damage
+    onset, linear descent to zero at full failure; acts only in positive shear."""
+
+    slack_rad: float
+    damage_onset_rad: float
+    failure_rad: float
+    peak_N_per_m: float
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.slack_rad < self.damage_onset_rad < self.failure_rad):
+            raise ValueError("stitch break points must satisfy 0 ≤ slack < damage onset "
+                             f"< failure (got {self.slack_rad}, {self.damage_onset_rad}, "
+                             f"{self.failure_rad})")
+        if not self.peak_N_per_m > 0.0:
+            raise ValueError(f"stitch peak must be positive (got {self.peak_N_per_m})")
+
+    @property
+    def loading_slope_N_per_m(self) -> float:
+        """k of the loading branch k·γ + b, N/m per rad."""
+        return self.peak_N_per_m / (self.damage_onset_rad - self.slack_rad)
+
+    @property
+    def loading_intercept_N_per_m(self) -> float:
+        """b of the loading branch k·γ + b, N/m."""
+        return -self.loading_slope_N_per_m * self.slack_rad
+
+    def as_array(self) -> np.ndarray:
+        """The kernel form, shape [4]: (slack, onset, failure, peak)."""
+        return np.array([self.slack_rad, self.damage_onset_rad, self.failure_rad,
+                         self.peak_N_per_m], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class ShearLaw:
+    """Normalised shear force law F_norm(γ, γ_max) of spec §3 in the composite kernel form.
+
+    Build one with :func:`drapesim.materials.ncf.ncf_law`,
+    :func:`drapesim.materials.woven.woven_law` or
+    :func:`drapesim.materials.tabulated.tabulated_law`.
+    """
+
+    kind: str
+    """Which law the user asked for: "ncf", "woven" or "tabulated"."""
+    poly_N_per_m: np.ndarray = field(default_factory=lambda: _EMPTY)
+    """Coefficients c_k of γ^k, k = 1..n, shape [n], N/m."""
+    stitch: StitchLaw | None = None
+    table_gamma_rad: np.ndarray = field(default_factory=lambda: _EMPTY)
+    """Table knots, shape [m], rad, increasing."""
+    table_fnorm_N_per_m: np.ndarray = field(default_factory=lambda: _EMPTY)
+    table_slope_N_per_m: np.ndarray = field(default_factory=lambda: _EMPTY)
+    """Monotone (PCHIP) Hermite slopes at the knots, shape [m], N/m per rad."""
+
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """(poly, stitch, table_x, table_y, table_d): the arrays every law kernel takes."""
+        stitch = self.stitch.as_array() if self.stitch is not None else np.zeros(4)
+        return (np.ascontiguousarray(self.poly_N_per_m, dtype=np.float64), stitch,
+                np.ascontiguousarray(self.table_gamma_rad, dtype=np.float64),
+                np.ascontiguousarray(self.table_fnorm_N_per_m, dtype=np.float64),
+                np.ascontiguousarray(self.table_slope_N_per_m, dtype=np.float64))
+
+    def _evaluate(self, quantity: int, gamma_rad, gamma_max_rad) -> np.ndarray:
+        gamma = np.atleast_1d(np.asarray(gamma_rad, dtype=np.float64))
+        gmax = np.broadcast_to(np.asarray(gamma_max_rad, dtype=np.float64), gamma.shape)
+        out = np.empty_like(gamma)
+        laws.evaluate_on_array(np.ascontiguousarray(gamma.ravel()),
+                               np.ascontiguousarray(gmax.ravel()), quantity,
+                               *self.kernel_args(), out.ravel())
+        return out.reshape(np.shape(gamma_rad)) if np.ndim(gamma_rad) else out[0]
+
+    def fnorm(self, gamma_rad, gamma_max_rad=0.0):
+        """F_norm(γ) in N/m; history γ_max (rad) defaults to a virgin loading path."""
+        return self._evaluate(0, gamma_rad, gamma_max_rad)
+
+    def moment(self, gamma_rad, gamma_max_rad=0.0):
+        """Shear moment C(γ) = F_norm(γ)·cos γ, N/m."""
+        return self._evaluate(1, gamma_rad, gamma_max_rad)
+
+    def energy(self, gamma_rad, gamma_max_rad=0.0):
+        """Stored shear energy per reference area, J/m² (damage frozen at the history)."""
+        return self._evaluate(2, gamma_rad, gamma_max_rad)
+
+    def stitch_fnorm(self, gamma_rad, gamma_max_rad=0.0):
+        """Stitch part of F_norm, N/m (zero for laws without a stitch)."""
+        return self._evaluate(3, gamma_rad, gamma_max_rad)
+
+    def yarn_fnorm(self, gamma_rad):
+        """Yarn-rotation part of F_norm (everything but the stitch), N/m."""
+        return self.fnorm(gamma_rad, 0.0) - self.stitch_fnorm(gamma_rad, 0.0)
+
+    def damage(self, gamma_max_rad):
+        """Stitch damage D in [0, 1] after the history γ_max (0 for laws without a stitch)."""
+        return 1.0 - self._evaluate(4, gamma_max_rad, 0.0)
+
+
+@dataclass(frozen=True)
+class Fabric:
+    """A dry fabric ply: yarn tension, areal density, thickness and shear law (spec §3)."""
+
+    name: str
+    shear: ShearLaw
+    young_modulus_Pa: float
+    """Homogenised yarn modulus E in each yarn direction, Pa."""
+    thickness_m: float
+    """Ply thickness t, m (also twice the contact offset)."""
+    areal_density_kg_per_m2: float
+    compression_ratio: float
+    """κ: yarn stiffness in compression as a fraction of E·t (buckled yarns)."""
+    description: str = ""
+    source_file: str | None = None
+
+    @property
+    def tension_stiffness_N_per_m(self) -> float:
+        """E·t, N/m."""
+        return self.young_modulus_Pa * self.thickness_m
+
+    @property
+    def wave_speed_m_per_s(self) -> float:
+        """Membrane wave speed c = √(E·t/ρ_A), m/s (spec §4)."""
+        return float(np.sqrt(self.tension_stiffness_N_per_m / self.areal_density_kg_per_m2))
+
+    def yarn_tension(self, strain):
+        """Tension per unit width T(ε), N/m, vectorised."""
+        eps = np.asarray(strain, dtype=np.float64)
+        k = self.tension_stiffness_N_per_m
+        return np.where(eps >= 0.0, k * eps, self.compression_ratio * k * eps)

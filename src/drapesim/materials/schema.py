@@ -1,0 +1,76 @@
+"""Pydantic models of a material TOML file (units in the key names)."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class _Strict(BaseModel):
+    # strict: a string where a number belongs is refused, not converted;
+    # extra="forbid": a misspelt key is an error, not silently ignored.
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class TensionSection(_Strict):
+    young_modulus_GPa: float = Field(gt=0.0, le=2000.0)
+    compression_ratio: float = Field(ge=0.0, le=1.0,
+                                     description="κ: compressive/tensile yarn stiffness")
+
+
+class YarnRotationSection(_Strict):
+    coefficients_N_per_m: list[float] = Field(min_length=1, max_length=9)
+
+
+class StitchSection(_Strict):
+    slack_rad: float = Field(ge=0.0, lt=math.pi / 2)
+    damage_onset_rad: float = Field(gt=0.0, lt=math.pi / 2)
+    failure_rad: float = Field(gt=0.0, lt=math.pi / 2)
+    peak_N_per_m: float = Field(gt=0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.slack_rad < self.damage_onset_rad < self.failure_rad:
+            raise ValueError("needs slack_rad < damage_onset_rad < failure_rad")
+        return self
+
+
+class NcfShear(_Strict):
+    law: Literal["ncf"]
+    yarn_rotation: YarnRotationSection
+    stitch: StitchSection
+
+
+class WovenShear(_Strict):
+    law: Literal["woven"]
+    odd_coefficients_N_per_m: list[float] = Field(min_length=1, max_length=5)
+
+
+class TabulatedShear(_Strict):
+    law: Literal["tabulated"]
+    gamma_rad: list[float] = Field(min_length=3)
+    fnorm_N_per_m: list[float] = Field(min_length=3)
+
+    @model_validator(mode="after")
+    def _table(self):
+        x = self.gamma_rad
+        if len(x) != len(self.fnorm_N_per_m):
+            raise ValueError("gamma_rad and fnorm_N_per_m need the same number of points")
+        if any(b <= a for a, b in zip(x, x[1:], strict=False)):
+            raise ValueError("gamma_rad must increase strictly")
+        if not (x[0] < 0.0 < x[-1]):
+            raise ValueError("gamma_rad must span negative and positive shear")
+        if max(abs(x[0]), abs(x[-1])) >= math.pi / 2:
+            raise ValueError("gamma_rad must stay within ±π/2")
+        return self
+
+
+class MaterialFile(_Strict):
+    name: str = Field(min_length=1)
+    description: str = ""
+    areal_density_g_per_m2: float = Field(gt=0.0, le=10000.0)
+    thickness_mm: float = Field(gt=0.0, le=50.0)
+    tension: TensionSection
+    shear: Annotated[NcfShear | WovenShear | TabulatedShear, Field(discriminator="law")]

@@ -1,0 +1,33 @@
+"""Shared fixtures: the default material and synthetic picture-frame campaigns."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from drapesim.characterise.synthetic import campaign_plan, write_campaign  # noqa: E402
+from drapesim.materials import load_material  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fcim359():
+    return load_material("fcim359")
+
+
+def make_campaign(directory, seed: int, *, outliers_per_direction: int = 2,
+                  unstitched_per_direction: int = 2):
+    """12 stitched tests a direction with planted outliers, plus unstitched tests."""
+    rng = np.random.default_rng(seed)
+    law = load_material("fcim359").shear
+    tests = campaign_plan(rng, stitched_per_direction=12,
+                          unstitched_per_direction=unstitched_per_direction,
+                          outliers_per_direction=outliers_per_direction)
+    # shuffle so that the outliers are not simply the last files of the manifest
+    order = rng.permutation(len(tests))
+    tests = [tests[i] for i in order]
+    manifest = write_campaign(directory, law, tests, rng)
+    return manifest, tests
