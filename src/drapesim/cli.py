@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import sys
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -81,6 +82,76 @@ def characterise(
                f"{st['damage_onset_rad']:.3f} rad, failure {st['failure_rad']:.3f} rad, "
                f"peak {st['peak_N_per_m']:.0f} N/m")
     _out.print(f"fit RMSE: {summary['fit_rmse_percent']:.2f} % of peak")
+    _out.print(f"results in {out}")
+
+
+class Direction(StrEnum):
+    positive = "positive"
+    negative = "negative"
+
+
+def _set_threads(threads: int | None) -> None:
+    if threads is None:
+        return
+    import numba
+
+    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise InputError(f"--threads must lie in 1..{numba.config.NUMBA_NUM_THREADS} "
+                         f"(got {threads})")
+    numba.set_num_threads(threads)
+
+
+@app.command("picture-frame")
+@user_errors
+def picture_frame(
+    direction: Annotated[Direction, typer.Option("--direction", help="positive: stitch "
+                                                 "along the cross-head travel; negative: "
+                                                 "across it.")],
+    material: Annotated[str, typer.Option("--material", help="Material name or TOML "
+                                          "file.")] = "fcim359",
+    element_size: Annotated[float, typer.Option("--element-size", help="Element edge, "
+                                                "mm.")] = 1.0,
+    max_displacement: Annotated[float | None, typer.Option(
+        "--max-displacement", help="Cross-head travel, mm (default: about 1 rad of "
+        "shear).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
+        "results/picture_frame"),
+    ramp_rate: Annotated[float | None, typer.Option(
+        "--ramp-rate", help="Largest relative cross-head rate ḋ/d, 1/s (default: chosen "
+        "for kinetic/internal energy below 1 %).")] = None,
+    unload_to: Annotated[float, typer.Option(
+        "--unload-to", help="Load–unload–reload: unload to this fraction of the travel, "
+        "then reload (0: monotone).")] = 0.0,
+    threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+):
+    """Simulate the picture-frame shear test with a material law (spec §5.1).
+
+    Writes curve.csv, picture_frame.png, energies.png, final.vtu and summary.json to OUT.
+    """
+    from drapesim.materials import load_material
+    from drapesim.scenarios import picture_frame as pf
+    from drapesim.solver import SimulationUnstable
+
+    if not 0.0 <= unload_to < 1.0:
+        raise InputError(f"--unload-to must lie in [0, 1) (got {unload_to})")
+    _set_threads(threads)
+    fabric = load_material(material)
+    try:
+        summary = pf.run(fabric, direction.value, out, element_size_mm=element_size,
+                         max_displacement_mm_=max_displacement, ramp_rate_per_s=ramp_rate,
+                         unload_fraction=unload_to, progress=progress)
+    except SimulationUnstable as exc:
+        _err.print(f"error: the simulation became unstable: {exc}", markup=False)
+        raise typer.Exit(3) from None
+    _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
+               f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
+               "element-cycle)")
+    _out.print(f"F_norm RMSE against the law: {summary['rmse_percent']:.2f} % of peak; "
+               f"max shear {summary['max_shear_rad']:+.3f} rad")
+    _out.print(f"energy balance error {summary['energy_balance_error_percent']:.3f} %, "
+               f"kinetic/internal {summary['kinetic_to_internal_max_percent']:.2f} %, "
+               f"hourglass/internal {summary['hourglass_to_internal_max_percent']:.2f} %")
     _out.print(f"results in {out}")
 
 

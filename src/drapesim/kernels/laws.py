@@ -11,8 +11,9 @@ Python objects::
 Arguments shared by the functions below (all float64):
 
 - ``poly``: shape [n], coefficient of γ^(k) at index k-1, N/m; no constant term.
-- ``stitch``: shape [4] = (slack_rad, damage_onset_rad, failure_rad, peak_N_per_m);
-  ``peak_N_per_m == 0`` means no stitch.
+- ``stitch``: shape [5] = (slack_rad, damage_onset_rad, failure_rad, peak_N_per_m,
+  loading slope k = peak/(onset − slack) in N/m per rad, stored so that kernels need no
+  division); ``peak_N_per_m == 0`` means no stitch.
 - ``table_x``, ``table_y``, ``table_d``: shape [m] knots γ (rad, increasing), F_norm at the
   knots (N/m) and the Hermite slopes dF/dγ there (N/m/rad); m == 0 means no table.
   Outside the knots the table continues linearly with its end slopes.
@@ -39,9 +40,10 @@ STITCH_SLACK = 0
 STITCH_ONSET = 1
 STITCH_FAILURE = 2
 STITCH_PEAK = 3
+STITCH_SLOPE = 4
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def poly_value(poly, gamma):
     """Σ_k poly[k-1]·γ^k (Horner), N/m."""
     s = 0.0
@@ -50,7 +52,7 @@ def poly_value(poly, gamma):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def table_value(table_x, table_y, table_d, gamma):
     """Cubic Hermite interpolation of the table at γ, N/m (0 for an empty table)."""
     m = table_x.shape[0]
@@ -71,7 +73,7 @@ def table_value(table_x, table_y, table_d, gamma):
             + (t3 - t2) * h * table_d[i + 1])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stitch_intact_fraction(gamma_max, stitch):
     """Surviving stitch fraction 1 − D for the history γ_max (spec §3), in [0, 1]."""
     slack = stitch[STITCH_SLACK]
@@ -82,24 +84,25 @@ def stitch_intact_fraction(gamma_max, stitch):
         return 1.0
     if gamma_max >= failure:
         return 0.0
-    loading = peak * (gamma_max - slack) / (onset - slack)
+    loading = stitch[STITCH_SLOPE] * (gamma_max - slack)
     envelope = peak * (failure - gamma_max) / (failure - onset)
     return envelope / loading
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stitch_fnorm(gamma, gamma_max, stitch):
     """Stitch contribution to F_norm, N/m: (1 − D)·max(k·γ + b, 0), zero for γ ≤ slack."""
     peak = stitch[STITCH_PEAK]
     slack = stitch[STITCH_SLACK]
     if peak == 0.0 or gamma <= slack:
         return 0.0
+    if gamma < stitch[STITCH_ONSET] and gamma_max < stitch[STITCH_ONSET]:
+        return stitch[STITCH_SLOPE] * (gamma - slack)
     intact = stitch_intact_fraction(max(gamma_max, gamma), stitch)
-    slope = peak / (stitch[STITCH_ONSET] - slack)
-    return intact * slope * (gamma - slack)
+    return intact * stitch[STITCH_SLOPE] * (gamma - slack)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def shear_fnorm(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
     """Normalised shear force F_norm(γ, γ_max), N/m."""
     return (poly_value(poly, gamma) + table_value(table_x, table_y, table_d, gamma)
@@ -157,13 +160,13 @@ def shear_energy(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
     if peak == 0.0 or gamma <= slack:
         return yarn
     intact = stitch_intact_fraction(max(gamma_max, gamma), stitch)
-    slope = peak / (stitch[STITCH_ONSET] - slack)
+    slope = stitch[STITCH_SLOPE]
     # ∫_s^γ (g − s) cos g dg = (γ − s) sin γ + cos γ − cos s
     lin = (gamma - slack) * math.sin(gamma) + math.cos(gamma) - math.cos(slack)
     return yarn + intact * slope * lin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def yarn_tension(strain, tension_stiffness, compression_ratio):
     """Yarn tension per unit width T = E·t·ε (ε ≥ 0) or κ·E·t·ε (ε < 0), N/m."""
     if strain >= 0.0:

@@ -40,9 +40,9 @@ class StitchLaw:
         return -self.loading_slope_N_per_m * self.slack_rad
 
     def as_array(self) -> np.ndarray:
-        """The kernel form, shape [4]: (slack, onset, failure, peak)."""
+        """The kernel form, shape [5]: (slack, onset, failure, peak, loading slope)."""
         return np.array([self.slack_rad, self.damage_onset_rad, self.failure_rad,
-                         self.peak_N_per_m], dtype=np.float64)
+                         self.peak_N_per_m, self.loading_slope_N_per_m], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ class ShearLaw:
 
     def kernel_args(self) -> tuple[np.ndarray, ...]:
         """(poly, stitch, table_x, table_y, table_d): the arrays every law kernel takes."""
-        stitch = self.stitch.as_array() if self.stitch is not None else np.zeros(4)
+        stitch = self.stitch.as_array() if self.stitch is not None else np.zeros(5)
         return (np.ascontiguousarray(self.poly_N_per_m, dtype=np.float64), stitch,
                 np.ascontiguousarray(self.table_gamma_rad, dtype=np.float64),
                 np.ascontiguousarray(self.table_fnorm_N_per_m, dtype=np.float64),

@@ -1,0 +1,77 @@
+"""Central-difference update kernels (explicit, lumped mass)."""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+
+@njit(parallel=True, cache=True)
+def gather_and_advance(corner_force, node_corner_ptr, node_corner_index, node_ext_force,
+                       node_mass, node_free, node_force, node_x, node_v, dt):
+    """Sum corner forces per node (fixed order, race-free) into ``node_force`` [n, 3] (N),
+    then advance the free nodes: v ← v + dt·(f_ext − f_int)/m, x ← x + dt·v.
+
+    Prescribed nodes (node_free == 0) are left to :func:`advance_affine`.
+    """
+    flat = corner_force.reshape(-1, 3)
+    for n in prange(node_force.shape[0]):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        for k in range(node_corner_ptr[n], node_corner_ptr[n + 1]):
+            c = node_corner_index[k]
+            fx += flat[c, 0]
+            fy += flat[c, 1]
+            fz += flat[c, 2]
+        node_force[n, 0] = fx
+        node_force[n, 1] = fy
+        node_force[n, 2] = fz
+        if node_free[n]:
+            inv = dt / node_mass[n]
+            vx = node_v[n, 0] + inv * (node_ext_force[n, 0] - fx)
+            vy = node_v[n, 1] + inv * (node_ext_force[n, 1] - fy)
+            vz = node_v[n, 2] + inv * (node_ext_force[n, 2] - fz)
+            node_v[n, 0] = vx
+            node_v[n, 1] = vy
+            node_v[n, 2] = vz
+            node_x[n, 0] += dt * vx
+            node_x[n, 1] += dt * vy
+            node_x[n, 2] += dt * vz
+
+
+@njit(cache=True)
+def advance_affine(nodes, reference, centre, affine, node_force, node_x, node_v, dt):
+    """Move prescribed nodes to x = c + A·(X − c) at the end of the step.
+
+    nodes [p] int64, reference [p, 3] (m), centre [3] (m), affine [3, 3]. Sets their
+    half-step velocity and returns the work [J] the internal forces at the start of the
+    step did on them over the step, Σ f·v̄·dt with v̄ the mean of the old and new
+    half-step velocities — the external work the prescribed motion put in.
+    Serial on purpose: the sum is then independent of the thread count.
+    """
+    work = 0.0
+    for k in range(nodes.shape[0]):
+        n = nodes[k]
+        for i in range(3):
+            xi = centre[i]
+            for j in range(3):
+                xi += affine[i, j] * (reference[k, j] - centre[j])
+            v_new = (xi - node_x[n, i]) / dt
+            work += node_force[n, i] * 0.5 * (node_v[n, i] + v_new) * dt
+            node_v[n, i] = v_new
+            node_x[n, i] = xi
+    return work
+
+
+@njit(cache=True)
+def kinetic_energy(node_mass, node_free, v_old, v_new):
+    """Σ_free ½·m·|v̄|² [J] with v̄ the mean of two half-step velocities (serial sum)."""
+    e = 0.0
+    for n in range(node_mass.shape[0]):
+        if node_free[n]:
+            s = 0.0
+            for i in range(3):
+                vi = 0.5 * (v_old[n, i] + v_new[n, i])
+                s += vi * vi
+            e += 0.5 * node_mass[n] * s
+    return e

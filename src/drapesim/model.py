@@ -1,0 +1,259 @@
+"""The immutable Model: reference geometry, masses, laws and constraints of a run.
+
+Everything here is computed once before the time loop. Arrays follow the
+``entity_quantity`` naming of the architecture guide; shapes and units are given in the
+attribute docstrings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drapesim.errors import InputError
+from drapesim.materials import Fabric
+from drapesim.mesh import PlyMesh
+
+# bilinear shape-function derivatives at the element centre, nodes counter-clockwise
+_DN_DXI = 0.25 * np.array([-1.0, 1.0, 1.0, -1.0])
+_DN_DETA = 0.25 * np.array([-1.0, -1.0, 1.0, 1.0])
+_HOURGLASS = np.array([1.0, -1.0, 1.0, -1.0])
+
+DEFAULT_HOURGLASS_COEFFICIENT = 0.01
+DEFAULT_SAFETY = 0.9
+DEFAULT_BULK_VISCOSITY = 0.06
+"""Linear bulk-viscosity coefficient b1 (the damping ratio it gives the highest mode);
+0.06 is the customary explicit-code default."""
+
+
+@dataclass(frozen=True)
+class ElementGeometry:
+    elem_area0: np.ndarray
+    """Reference area [m²], shape [m]."""
+    elem_dNdG: np.ndarray
+    """Derivative of each shape function along yarn i at the centre [1/m], shape [m, 2, 4]:
+    a_i = F·G_i = Σ_a elem_dNdG[e, i, a]·x_a."""
+    elem_hg_vector: np.ndarray
+    """Flanagan–Belytschko hourglass base vector γ_a [-], shape [m, 4]; Σ_a γ_a x_a = 0
+    for every linear field."""
+    elem_grad_sq: np.ndarray
+    """Σ_a |∇N_a|² at the centre [1/m²], shape [m]."""
+
+
+def element_geometry(node_X: np.ndarray, elem_nodes: np.ndarray,
+                     elem_G: np.ndarray) -> ElementGeometry:
+    """One-point-quadrature reference quantities of 4-node membrane elements.
+
+    Each element is described in its own plane (normal from the diagonals; a warped
+    reference element is projected onto it), with the first local axis along G1.
+    """
+    X = node_X[elem_nodes]  # [m,4,3]
+    centre = X.mean(axis=1, keepdims=True)
+    normal = np.cross(X[:, 2] - X[:, 0], X[:, 3] - X[:, 1])
+    nlen = np.linalg.norm(normal, axis=1)
+    if np.any(nlen <= 0.0):
+        bad = int(np.argmin(nlen))
+        raise InputError(f"element {bad} is degenerate (zero area)")
+    normal /= nlen[:, None]
+    g1 = elem_G[:, 0] - np.einsum("mk,mk->m", elem_G[:, 0], normal)[:, None] * normal
+    e1 = g1 / np.linalg.norm(g1, axis=1)[:, None]
+    e2 = np.cross(normal, e1)
+    rel = X - centre
+    xi = np.einsum("mak,mk->ma", rel, e1)
+    eta = np.einsum("mak,mk->ma", rel, e2)
+    # J = [[dx/dξ, dx/dη], [dy/dξ, dy/dη]] at the centre
+    j11 = xi @ _DN_DXI
+    j12 = xi @ _DN_DETA
+    j21 = eta @ _DN_DXI
+    j22 = eta @ _DN_DETA
+    det = j11 * j22 - j12 * j21
+    if np.any(det <= 0.0):
+        bad = int(np.argmin(det))
+        raise InputError(f"element {bad} is inverted or clockwise (expected nodes "
+                         "counter-clockwise about the normal)")
+    # B_a = J^{-T} (dN/dξ, dN/dη)
+    bx = (j22[:, None] * _DN_DXI[None, :] - j21[:, None] * _DN_DETA[None, :]) / det[:, None]
+    by = (-j12[:, None] * _DN_DXI[None, :] + j11[:, None] * _DN_DETA[None, :]) / det[:, None]
+    dNdG = np.empty((X.shape[0], 2, 4))
+    for i in range(2):
+        gx = np.einsum("mk,mk->m", elem_G[:, i], e1)
+        gy = np.einsum("mk,mk->m", elem_G[:, i], e2)
+        glen = np.hypot(gx, gy)
+        dNdG[:, i] = (gx / glen)[:, None] * bx + (gy / glen)[:, None] * by
+    hx = xi @ _HOURGLASS
+    hy = eta @ _HOURGLASS
+    hg = 0.25 * (_HOURGLASS[None, :] - hx[:, None] * bx - hy[:, None] * by)
+    return ElementGeometry(elem_area0=4.0 * det, elem_dNdG=np.ascontiguousarray(dNdG),
+                           elem_hg_vector=np.ascontiguousarray(hg),
+                           elem_grad_sq=np.sum(bx**2 + by**2, axis=1))
+
+
+def node_corner_lists(elem_nodes: np.ndarray, node_count: int):
+    """CSR lists node → corners (flat index 4·e + a), in a fixed order.
+
+    Gathering corner forces through them is race-free and gives the same sums whatever
+    the thread count.
+    """
+    flat = elem_nodes.ravel()
+    order = np.argsort(flat, kind="stable").astype(np.int64)
+    counts = np.bincount(flat, minlength=node_count)
+    ptr = np.zeros(node_count + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    return ptr, order
+
+
+@dataclass(frozen=True)
+class Model:
+    """Static description of a membrane run; never modified by the time loop."""
+
+    fabric: Fabric
+    node_X: np.ndarray
+    """Reference node positions [m], shape [n, 3]."""
+    node_mass: np.ndarray
+    """Lumped nodal mass including mass scaling [kg], shape [n]."""
+    node_free: np.ndarray
+    """1 where the node moves under forces, 0 where its motion is prescribed; [n] uint8."""
+    node_corner_ptr: np.ndarray
+    node_corner_index: np.ndarray
+    elem_nodes: np.ndarray
+    """Connectivity, shape [m, 4], int64."""
+    elem_G: np.ndarray
+    """Reference yarn directions, shape [m, 2, 3]."""
+    elem_ply: np.ndarray
+    """Ply index of each element, shape [m], int64."""
+    elem_yarn_weight: np.ndarray
+    """1/0 per yarn family present, shape [m, 2]."""
+    elem_shear_weight: np.ndarray
+    """1 where both families are present (the element has shear stiffness), shape [m]."""
+    elem_area0: np.ndarray
+    elem_dNdG: np.ndarray
+    elem_hg_vector: np.ndarray
+    elem_hg_stiffness: np.ndarray
+    """Hourglass stiffness k [N/m], shape [m]: c_hg·E·t·A0·Σ|∇N_a|²."""
+    elem_viscosity: np.ndarray
+    """Yarn bulk viscosity η [N·s/m], shape [m]: b1·√(E·t·ρ_A,e)·L_e, so that the
+    element's highest mode has the damping ratio b1."""
+    elem_density_scale: np.ndarray
+    """Mass-scaling factor of each element's density, shape [m] (1 = none)."""
+    elem_critical_step_s: np.ndarray
+    """Element stability limit 2/ω_e before the safety factor [s], shape [m]."""
+    time_step_s: float
+    """The step the run uses (safety · min critical step, after mass scaling) [s]."""
+    safety: float
+    hourglass_coefficient: float
+    bulk_viscosity: float
+    physical_mass_kg: float
+    added_mass_kg: float
+    ply_count: int = 1
+
+    @property
+    def node_count(self) -> int:
+        return int(self.node_X.shape[0])
+
+    @property
+    def element_count(self) -> int:
+        return int(self.elem_nodes.shape[0])
+
+    @property
+    def added_mass_percent(self) -> float:
+        return 100.0 * self.added_mass_kg / self.physical_mass_kg
+
+    def law_args(self):
+        """Scalars and arrays of the material that the membrane kernel takes."""
+        f = self.fabric
+        return (f.tension_stiffness_N_per_m, f.compression_ratio, *f.shear.kernel_args())
+
+
+def element_critical_steps(geom: ElementGeometry, yarn_weight: np.ndarray,
+                           hg_stiffness: np.ndarray, tension_stiffness: float,
+                           areal_density: np.ndarray) -> np.ndarray:
+    """2/ω_e with ω_e² = 4/(ρ_A·A0)·(E·t·A0·max_i |∂N/∂G_i|² + k_hg·Σγ_a²) [s].
+
+    The bound follows from the element eigenvalue inequality with the element's share
+    (a quarter) of its mass at each node; for a square element aligned with the yarns it
+    is L/c·(1 + c_hg/2)^(-1/2), c = √(E·t/ρ_A) — the 1-D bar limit.
+    """
+    d2 = np.sum(geom.elem_dNdG**2, axis=2)  # [m,2]
+    yarn_term = tension_stiffness * geom.elem_area0 * np.max(d2 * yarn_weight, axis=1)
+    hg_term = hg_stiffness * np.sum(geom.elem_hg_vector**2, axis=1)
+    omega2 = 4.0 / (areal_density * geom.elem_area0) * (yarn_term + hg_term)
+    return 2.0 / np.sqrt(omega2)
+
+
+def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
+                prescribed_nodes: np.ndarray | None = None,
+                hourglass_coefficient: float = DEFAULT_HOURGLASS_COEFFICIENT,
+                safety: float = DEFAULT_SAFETY,
+                bulk_viscosity: float = DEFAULT_BULK_VISCOSITY,
+                target_time_step_s: float | None = None) -> Model:
+    """Assemble plies into one Model.
+
+    Parameters
+    ----------
+    meshes
+        One mesh per ply (their nodes are not shared).
+    prescribed_nodes
+        Global node indices whose motion the scenario prescribes.
+    target_time_step_s
+        Mass scaling: elements whose stable step is smaller get a heavier density so
+        that the run can use this step. None: no mass scaling.
+    """
+    if not 0.0 < safety <= 1.0:
+        raise InputError(f"time-step safety factor must lie in (0, 1] (got {safety})")
+    if hourglass_coefficient < 0.0:
+        raise InputError("hourglass coefficient must be ≥ 0")
+    if not 0.0 <= bulk_viscosity < 1.0:
+        raise InputError(f"bulk viscosity must lie in [0, 1) (got {bulk_viscosity})")
+    offsets = np.cumsum([0] + [m.node_count for m in meshes])
+    node_X = np.concatenate([m.node_X for m in meshes])
+    elem_nodes = np.concatenate([m.elem_nodes + off for m, off in zip(meshes, offsets,
+                                                                         strict=False)])
+    elem_G = np.concatenate([m.elem_G for m in meshes])
+    yarn_w = np.concatenate([m.elem_yarn_present for m in meshes])
+    elem_ply = np.concatenate([np.full(m.element_count, k, dtype=np.int64)
+                               for k, m in enumerate(meshes)])
+    geom = element_geometry(node_X, elem_nodes, elem_G)
+    kt = fabric.tension_stiffness_N_per_m
+    hg_k = hourglass_coefficient * kt * geom.elem_area0 * geom.elem_grad_sq
+    rho = fabric.areal_density_kg_per_m2
+    # damping of the highest mode by b1 shortens its stability limit by √(1+b1²) − b1
+    damping_factor = np.sqrt(1.0 + bulk_viscosity**2) - bulk_viscosity
+    crit = damping_factor * element_critical_steps(geom, yarn_w, hg_k, kt,
+                                                   np.full(len(elem_nodes), rho))
+    scale = np.ones(len(elem_nodes))
+    if target_time_step_s is not None:
+        if not target_time_step_s > 0:
+            raise InputError("target time step must be positive")
+        need = safety * crit < target_time_step_s
+        # ω ∝ ρ^(-1/2): the density that brings the element's step up to the target
+        scale[need] = (target_time_step_s / (safety * crit[need])) ** 2
+        crit = crit * np.sqrt(scale)
+    elem_mass = rho * scale * geom.elem_area0
+    # L_e from the undamped element limit: L_e = c·Δt_e/damping_factor
+    length = np.sqrt(kt / (rho * scale)) * crit / damping_factor
+    viscosity = bulk_viscosity * np.sqrt(kt * rho * scale) * length
+    node_count = node_X.shape[0]
+    node_mass = np.bincount(elem_nodes.ravel(), weights=np.repeat(0.25 * elem_mass, 4),
+                            minlength=node_count)
+    node_free = np.ones(node_count, dtype=np.uint8)
+    if prescribed_nodes is not None:
+        node_free[np.asarray(prescribed_nodes, dtype=np.int64)] = 0
+    ptr, idx = node_corner_lists(elem_nodes, node_count)
+    physical = float(np.sum(rho * geom.elem_area0))
+    time_step = float(safety * crit.min())
+    if target_time_step_s is not None:
+        time_step = min(time_step, target_time_step_s)
+    return Model(
+        fabric=fabric, node_X=node_X, node_mass=node_mass, node_free=node_free,
+        node_corner_ptr=ptr, node_corner_index=idx, elem_nodes=elem_nodes, elem_G=elem_G,
+        elem_ply=elem_ply, elem_yarn_weight=yarn_w,
+        elem_shear_weight=(yarn_w.min(axis=1) > 0).astype(float),
+        elem_area0=geom.elem_area0, elem_dNdG=geom.elem_dNdG,
+        elem_hg_vector=geom.elem_hg_vector, elem_hg_stiffness=hg_k,
+        elem_viscosity=viscosity, bulk_viscosity=bulk_viscosity,
+        elem_density_scale=scale, elem_critical_step_s=crit, time_step_s=time_step,
+        safety=safety, hourglass_coefficient=hourglass_coefficient,
+        physical_mass_kg=physical, added_mass_kg=float(np.sum(elem_mass)) - physical,
+        ply_count=len(meshes),
+    )

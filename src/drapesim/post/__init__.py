@@ -1,0 +1,1 @@
+"""Post-processing: statistics and plots of run results."""
