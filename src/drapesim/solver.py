@@ -37,6 +37,19 @@ class SimulationUnstable(RuntimeError):
         self.time_s = time_s
 
 
+class Stage(Protocol):
+    """Extra physics between the internal forces and the update (contact, tools)."""
+
+    def apply_forces(self, solver: ExplicitSolver) -> None:
+        """Add external forces to ``solver.state.node_ext_force`` (zeroed before)."""
+
+    def after_advance(self, solver: ExplicitSolver) -> None:
+        """Move what the stage owns (tools) to the end of the step."""
+
+    def energy_terms(self, solver: ExplicitSolver) -> tuple[float, float]:
+        """(work put in by the stage's tools so far, energy it holds or dissipated) [J]."""
+
+
 class Control(Protocol):
     """What the user drives: here a group of nodes moved by a time-dependent affine map."""
 
@@ -62,13 +75,17 @@ class EnergySample:
     dissipated_J: float
     viscous_J: float = 0.0
     """Energy dissipated by the bulk viscosity [J] (numerical damping, kept apart)."""
+    contact_J: float = 0.0
+    """Energy held in penalty springs or dissipated by friction and contact damping [J]."""
+    tool_work_J: float = 0.0
+    """Work of the tools (contact stages) on the model [J]; part of the input."""
     initial_J: float = 0.0
     """Energy the model held at the start (initial velocities or strains) [J]."""
 
     @property
     def input_J(self) -> float:
-        """Energy put in: external work plus the initial energy."""
-        return self.external_J + self.initial_J
+        """Energy put in: prescribed-node work, tool work and the initial energy."""
+        return self.external_J + self.tool_work_J + self.initial_J
 
     @property
     def internal_J(self) -> float:
@@ -77,7 +94,8 @@ class EnergySample:
 
     @property
     def balance_error_percent(self) -> float:
-        total = self.kinetic_J + self.internal_J + self.hourglass_J + self.viscous_J
+        total = (self.kinetic_J + self.internal_J + self.hourglass_J + self.viscous_J
+                 + self.contact_J)
         scale = max(abs(self.input_J), total)
         return 0.0 if scale == 0.0 else 100.0 * abs(self.input_J - total) / scale
 
@@ -99,15 +117,18 @@ class ExplicitSolver:
     def __init__(self, model: Model, control: Control, *, output_every: int = 100,
                  on_output: Callable[[ExplicitSolver, ElementFields], None] | None = None,
                  time_step_s: float | None = None, energy_growth_limit: float = 1.5,
-                 energy_floor_J: float | None = None):
+                 energy_floor_J: float | None = None, stages: list[Stage] | None = None):
         self.model = model
         self.control = control
+        self.stages = list(stages or [])
         self.state = State.initial(model)
         self.fields = ElementFields.allocate(model.element_count)
         self.dt = float(time_step_s if time_step_s is not None else model.time_step_s)
         if not self.dt > 0:
             raise InputError("time step must be positive")
         self.output_every = max(1, int(output_every))
+        self.extra_output_steps: set[int] = set()
+        """Step indices that must be output steps as well (frames)."""
         self.on_output = on_output
         self.stats = RunStats()
         self.energy_growth_limit = energy_growth_limit
@@ -136,7 +157,7 @@ class ExplicitSolver:
         m, s, dt = self.model, self.state, self.dt
         gather_and_advance(s.corner_force, m.node_corner_ptr, m.node_corner_index,
                            s.node_ext_force, m.node_mass, m.node_free, s.node_force,
-                           s.node_x, s.node_v, dt)
+                           s.node_x, s.node_v, s.node_ext_work, dt)
         self.control.fill_affine(s.time_s + dt, self._affine)
         s.external_work_J += advance_affine(self._nodes, self._ref, self._centre,
                                             self._affine, s.node_force, s.node_x, s.node_v,
@@ -146,7 +167,13 @@ class ExplicitSolver:
 
     def step(self) -> None:
         self.internal_forces()
+        if self.stages:
+            self.state.node_ext_force[:] = 0.0
+            for stage in self.stages:
+                stage.apply_forces(self)
         self.advance()
+        for stage in self.stages:
+            stage.after_advance(self)
 
     def evaluate_fields(self) -> None:
         """Element fields at the current positions (stored energy, hourglass, shear...)."""
@@ -160,11 +187,22 @@ class ExplicitSolver:
         """One step that also samples fields and energies at its start time t_n."""
         s = self.state
         self.internal_forces()
+        if self.stages:
+            s.node_ext_force[:] = 0.0
+            for stage in self.stages:
+                stage.apply_forces(self)
         self.evaluate_fields()
         t_n = s.time_s
         work_before = s.external_work_J
         np.copyto(s.scratch_v, s.node_v)
         self.advance()
+        for stage in self.stages:
+            stage.after_advance(self)
+        tool_work = contact = 0.0
+        for stage in self.stages:
+            w, c = stage.energy_terms(self)
+            tool_work += w
+            contact += c
         # the prescribed work booked in this step spans [t_n − dt/2, t_n + dt/2]
         external = 0.5 * (work_before + s.external_work_J)
         sample = EnergySample(
@@ -174,7 +212,8 @@ class ExplicitSolver:
             stored_J=float(np.sum(self.fields.stored_J)),
             hourglass_J=float(np.sum(self.fields.hourglass_J)),
             dissipated_J=float(np.sum(s.elem_dissipation)),
-            viscous_J=float(np.sum(s.elem_viscous_work)))
+            viscous_J=float(np.sum(s.elem_viscous_work)),
+            contact_J=contact, tool_work_J=tool_work)
         if not self.stats.energies:
             self._initial_J = sample.kinetic_J + sample.internal_J + sample.hourglass_J
         sample.initial_J = self._initial_J
@@ -212,10 +251,15 @@ class ExplicitSolver:
         bar = _Progress(n_steps, description) if progress else None
         try:
             done = 0
+            extra = sorted(self.extra_output_steps)
             while done < n_steps:
                 self.output_step()
                 done += 1
                 chunk = min(self.output_every - 1, n_steps - done - 1)
+                # stop the chunk at the next requested output step
+                pending = [k for k in extra if k >= done]
+                if pending:
+                    chunk = min(chunk, pending[0] - done)
                 for _ in range(chunk):
                     self.step()
                 done += max(chunk, 0)

@@ -21,6 +21,8 @@ class State:
     """Internal (resisting) nodal forces at t [N], shape [n, 3]."""
     node_ext_force: np.ndarray
     """External nodal forces at t (contact, loads) [N], shape [n, 3]."""
+    node_ext_work: np.ndarray
+    """Work of the external forces on each free node so far [J], shape [n]."""
     corner_force: np.ndarray
     """Per-element corner forces [N], shape [m, 4, 3]."""
     elem_gamma_max: np.ndarray
@@ -42,6 +44,7 @@ class State:
         n, m = model.node_count, model.element_count
         return cls(node_x=model.node_X.copy(), node_v=np.zeros((n, 3)),
                    node_force=np.zeros((n, 3)), node_ext_force=np.zeros((n, 3)),
+                   node_ext_work=np.zeros(n),
                    corner_force=np.zeros((m, 4, 3)), elem_gamma_max=np.zeros(m),
                    elem_dissipation=np.zeros(m), elem_viscous_work=np.zeros(m),
                    elem_flag=np.zeros(m, dtype=np.int64),

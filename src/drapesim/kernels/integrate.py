@@ -7,10 +7,12 @@ from numba import njit, prange
 
 @njit(parallel=True, cache=True)
 def gather_and_advance(corner_force, node_corner_ptr, node_corner_index, node_ext_force,
-                       node_mass, node_free, node_force, node_x, node_v, dt):
+                       node_mass, node_free, node_force, node_x, node_v, node_ext_work, dt):
     """Sum corner forces per node (fixed order, race-free) into ``node_force`` [n, 3] (N),
     then advance the free nodes: v ← v + dt·(f_ext − f_int)/m, x ← x + dt·v.
 
+    ``node_ext_work`` [n] (J) accumulates the work of the external forces on each free
+    node, f_ext·v̄·dt with v̄ the mean of the old and new half-step velocities.
     Prescribed nodes (node_free == 0) are left to :func:`advance_affine`.
     """
     flat = corner_force.reshape(-1, 3)
@@ -28,9 +30,18 @@ def gather_and_advance(corner_force, node_corner_ptr, node_corner_index, node_ex
         node_force[n, 2] = fz
         if node_free[n]:
             inv = dt / node_mass[n]
-            vx = node_v[n, 0] + inv * (node_ext_force[n, 0] - fx)
-            vy = node_v[n, 1] + inv * (node_ext_force[n, 1] - fy)
-            vz = node_v[n, 2] + inv * (node_ext_force[n, 2] - fz)
+            ex = node_ext_force[n, 0]
+            ey = node_ext_force[n, 1]
+            ez = node_ext_force[n, 2]
+            ox = node_v[n, 0]
+            oy = node_v[n, 1]
+            oz = node_v[n, 2]
+            vx = ox + inv * (ex - fx)
+            vy = oy + inv * (ey - fy)
+            vz = oz + inv * (ez - fz)
+            if ex != 0.0 or ey != 0.0 or ez != 0.0:
+                node_ext_work[n] += 0.5 * dt * (ex * (ox + vx) + ey * (oy + vy)
+                                                + ez * (oz + vz))
             node_v[n, 0] = vx
             node_v[n, 1] = vy
             node_v[n, 2] = vz

@@ -178,20 +178,13 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
         v2x *= area
         v2y *= area
         v2z *= area
-        corner_force[e, 0, 0] = d10 * v1x + d20 * v2x
-        corner_force[e, 0, 1] = d10 * v1y + d20 * v2y
-        corner_force[e, 0, 2] = d10 * v1z + d20 * v2z
-        corner_force[e, 1, 0] = d11 * v1x + d21 * v2x
-        corner_force[e, 1, 1] = d11 * v1y + d21 * v2y
-        corner_force[e, 1, 2] = d11 * v1z + d21 * v2z
-        corner_force[e, 2, 0] = d12 * v1x + d22 * v2x
-        corner_force[e, 2, 1] = d12 * v1y + d22 * v2y
-        corner_force[e, 2, 2] = d12 * v1z + d22 * v2z
-        corner_force[e, 3, 0] = d13 * v1x + d23 * v2x
-        corner_force[e, 3, 1] = d13 * v1y + d23 * v2y
-        corner_force[e, 3, 2] = d13 * v1z + d23 * v2z
 
+        # hourglass: k·[γ_a·q_t − r·(dNdG[0,a]·(a2 × q_t) + dNdG[1,a]·(q_t × a1))]
         k = elem_hg_stiffness[e]
+        h0 = h1 = h2 = h3 = 0.0
+        qx = qy = qz = 0.0
+        r = 0.0
+        bx = by = bz = cx = cy = cz = 0.0
         if k > 0.0:
             h0 = elem_hg_vector[e, 0]
             h1 = elem_hg_vector[e, 1]
@@ -213,29 +206,35 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
                 qx -= sn * nx
                 qy -= sn * ny
                 qz -= sn * nz
-                r = sn * rj
-                # a2 × q_t and q_t × a1
+                r = sn * rj * k
                 bx = a2y * qz - a2z * qy
                 by = a2z * qx - a2x * qz
                 bz = a2x * qy - a2y * qx
                 cx = qy * a1z - qz * a1y
                 cy = qz * a1x - qx * a1z
                 cz = qx * a1y - qy * a1x
-            else:
-                r = 0.0
-                bx = by = bz = cx = cy = cz = 0.0
-            corner_force[e, 0, 0] += k * (h0 * qx - r * (d10 * bx + d20 * cx))
-            corner_force[e, 0, 1] += k * (h0 * qy - r * (d10 * by + d20 * cy))
-            corner_force[e, 0, 2] += k * (h0 * qz - r * (d10 * bz + d20 * cz))
-            corner_force[e, 1, 0] += k * (h1 * qx - r * (d11 * bx + d21 * cx))
-            corner_force[e, 1, 1] += k * (h1 * qy - r * (d11 * by + d21 * cy))
-            corner_force[e, 1, 2] += k * (h1 * qz - r * (d11 * bz + d21 * cz))
-            corner_force[e, 2, 0] += k * (h2 * qx - r * (d12 * bx + d22 * cx))
-            corner_force[e, 2, 1] += k * (h2 * qy - r * (d12 * by + d22 * cy))
-            corner_force[e, 2, 2] += k * (h2 * qz - r * (d12 * bz + d22 * cz))
-            corner_force[e, 3, 0] += k * (h3 * qx - r * (d13 * bx + d23 * cx))
-            corner_force[e, 3, 1] += k * (h3 * qy - r * (d13 * by + d23 * cy))
-            corner_force[e, 3, 2] += k * (h3 * qz - r * (d13 * bz + d23 * cz))
+            qx *= k
+            qy *= k
+            qz *= k
+        # membrane part minus the hourglass cross terms, per yarn: w_i = v_i − r·(b|c)
+        w1x = v1x - r * bx
+        w1y = v1y - r * by
+        w1z = v1z - r * bz
+        w2x = v2x - r * cx
+        w2y = v2y - r * cy
+        w2z = v2z - r * cz
+        corner_force[e, 0, 0] = d10 * w1x + d20 * w2x + h0 * qx
+        corner_force[e, 0, 1] = d10 * w1y + d20 * w2y + h0 * qy
+        corner_force[e, 0, 2] = d10 * w1z + d20 * w2z + h0 * qz
+        corner_force[e, 1, 0] = d11 * w1x + d21 * w2x + h1 * qx
+        corner_force[e, 1, 1] = d11 * w1y + d21 * w2y + h1 * qy
+        corner_force[e, 1, 2] = d11 * w1z + d21 * w2z + h1 * qz
+        corner_force[e, 2, 0] = d12 * w1x + d22 * w2x + h2 * qx
+        corner_force[e, 2, 1] = d12 * w1y + d22 * w2y + h2 * qy
+        corner_force[e, 2, 2] = d12 * w1z + d22 * w2z + h2 * qz
+        corner_force[e, 3, 0] = d13 * w1x + d23 * w2x + h3 * qx
+        corner_force[e, 3, 1] = d13 * w1y + d23 * w2y + h3 * qy
+        corner_force[e, 3, 2] = d13 * w1z + d23 * w2z + h3 * qz
 
 
 @njit(parallel=True, cache=True)

@@ -1,0 +1,129 @@
+"""Pydantic models of the forming configuration (TOML, mm/N/degrees at the edges)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class MeshSection(_Strict):
+    element_size_mm: float = Field(default=5.0, gt=0.0, le=100.0)
+
+
+class ToolsSection(_Strict):
+    punch_diameter_mm: float = Field(default=100.0, gt=0.0, le=2000.0)
+    hole_diameter_mm: float = Field(default=104.0, gt=0.0, le=2000.0)
+    hole_edge_radius_mm: float = Field(default=5.0, ge=0.0, le=500.0)
+    blank_holder_mass_kg: float = Field(
+        default=1.0, gt=0.0, description="mass of the force-controlled upper platen "
+        "(assumed; only its dynamics, not the quasi-static result, depends on it)")
+
+
+class ProcessSection(_Strict):
+    punch_stroke_mm: float = Field(default=50.0, gt=0.0, le=1000.0)
+    frames_mm: list[float] = Field(default_factory=lambda: [10.0, 30.0, 50.0], min_length=1)
+    friction_tool_fabric: float = Field(default=0.23, ge=0.0, le=2.0)
+    friction_fabric_fabric: float = Field(default=0.36, ge=0.0, le=2.0)
+    blank_holder_force: list[Annotated[list[float], Field(min_length=2, max_length=2)]] = \
+        Field(default_factory=lambda: [[0.0, 1200.0], [50.0, 600.0]], min_length=1,
+              description="[punch_mm, force_N] pairs, linear in between")
+    punch_time_ms: float | None = Field(
+        default=None, gt=0.0, description="duration of the punch stroke (time scaling); "
+        "default: chosen for kinetic/internal energy below 5 %")
+
+    @field_validator("frames_mm")
+    @classmethod
+    def _frames_increasing(cls, v):
+        if any(b <= a for a, b in zip(v, v[1:], strict=False)):
+            raise ValueError("frames_mm must increase")
+        if v[0] <= 0.0:
+            raise ValueError("frames_mm must be positive")
+        return v
+
+    @field_validator("blank_holder_force")
+    @classmethod
+    def _bhf_table(cls, v):
+        punch = [p for p, _ in v]
+        if any(b <= a for a, b in zip(punch, punch[1:], strict=False)):
+            raise ValueError("blank_holder_force punch_mm values must increase")
+        if any(f < 0.0 for _, f in v):
+            raise ValueError("blank_holder_force values must be ≥ 0 N")
+        return v
+
+    @model_validator(mode="after")
+    def _frames_in_stroke(self):
+        if self.frames_mm[-1] > self.punch_stroke_mm + 1e-9:
+            raise ValueError(f"frames_mm must lie within the punch stroke "
+                             f"({self.punch_stroke_mm:g} mm)")
+        return self
+
+
+class BlankSection(_Strict):
+    size_mm: float = Field(default=300.0, gt=0.0, le=5000.0)
+    plies: int = Field(default=2, ge=1, le=8)
+    orientation_deg: list[float] | float = Field(
+        default=0.0, description="G1 angle from x per ply (one value: all plies)")
+    stitch_angle_deg: float = Field(default=45.0, gt=0.0, lt=90.0)
+    concave_face_family: int = Field(
+        default=2, ge=1, le=2, description="yarn family visible on the concave (punch) "
+        "side; the other family shows on the convex side (spec §5.2)")
+
+    def orientations(self) -> list[float]:
+        if isinstance(self.orientation_deg, list):
+            if len(self.orientation_deg) != self.plies:
+                raise ValueError("orientation_deg needs one value per ply")
+            return list(self.orientation_deg)
+        return [float(self.orientation_deg)] * self.plies
+
+
+class MaterialSection(_Strict):
+    name: str | None = None
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.name is not None and self.file is not None:
+            raise ValueError("give either [material] name or file, not both")
+        return self
+
+
+class NumericsSection(_Strict):
+    time_step_safety: float = Field(default=0.9, gt=0.0, le=1.0)
+    hourglass_coefficient: float = Field(default=0.01, ge=0.0, le=1.0)
+    bulk_viscosity: float = Field(default=0.06, ge=0.0, lt=1.0)
+    contact_penalty: float = Field(default=0.1, gt=0.0, le=0.25,
+                                   description="α in k = α·m/Δt²")
+    contact_damping: float = Field(default=0.2, ge=0.0, le=1.0)
+    mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
+
+
+class FormConfig(_Strict):
+    mesh: MeshSection = MeshSection()
+    tools: ToolsSection = ToolsSection()
+    process: ProcessSection = ProcessSection()
+    blank: BlankSection = BlankSection()
+    material: MaterialSection = MaterialSection()
+    numerics: NumericsSection = NumericsSection()
+
+    @model_validator(mode="after")
+    def _geometry(self):
+        t = self.tools
+        if t.hole_edge_radius_mm >= 0.5 * t.hole_diameter_mm:
+            raise ValueError("tools.hole_edge_radius_mm must be smaller than the hole radius")
+        if t.punch_diameter_mm >= t.hole_diameter_mm:
+            raise ValueError(f"the punch ({t.punch_diameter_mm:g} mm) must fit through the "
+                             f"hole ({t.hole_diameter_mm:g} mm)")
+        if t.hole_diameter_mm >= self.blank.size_mm:
+            raise ValueError("the blank must be larger than the blank-holder hole")
+        if self.mesh.element_size_mm > 0.25 * t.hole_diameter_mm:
+            raise ValueError("mesh.element_size_mm is too coarse for the hole "
+                             f"(at most {0.25 * t.hole_diameter_mm:g} mm)")
+        if isinstance(self.blank.orientation_deg, list) and \
+                len(self.blank.orientation_deg) != self.blank.plies:
+            raise ValueError("blank.orientation_deg needs one value per ply")
+        return self

@@ -1,0 +1,100 @@
+"""Penalty contact of nodes against rigid surfaces, with regularised Coulomb friction.
+
+Per node and tool, with the signed distance d and outward normal n from the tool kernel:
+
+- gap g = d − offset (offset = half the ply thickness: the node is the mid-surface);
+- normal force f_n = k·(−g) for g < 0, k = α·m/Δt² (node-mass-scaled penalty: the
+  contact adds ω²Δt² = α to the node, α ≤ 0.25 keeps it far from the stability limit),
+  plus a normal damping −c·ġ while in contact, c = 2ξ·√(k·m);
+- friction: an elastic tangential spring (stiffness k) carries the stick force; the
+  trial force f_t − k·Δu_t is returned to the Coulomb cone |f_t| ≤ μ·f_n (return
+  mapping); the part of the slip beyond the cone dissipates μ·f_n·Δu_slip.
+
+All energies are accumulated per node (no races, sums independent of thread count):
+``node_tool_work`` is the work of the tool on the node through the contact force
+(f·v_tool·Δt), ``node_friction_loss`` the frictional and ``node_damping_loss`` the
+damping dissipation.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+
+@njit(parallel=True, cache=True)
+def rigid_contact(distance, normal, node_v, node_mass, node_free, offset, penalty_alpha,
+                  damping_ratio, friction_coefficient, tool_velocity_z, dt,
+                  node_friction_force, node_normal_force, node_ext_force, node_tool_force_z,
+                  node_tool_work, node_friction_loss, node_damping_loss, node_penalty_energy):
+    """Add the contact forces of one tool to ``node_ext_force`` [n, 3] (N).
+
+    distance [n] (m), normal [n, 3]: from the tool's distance kernel. node_v [n, 3]:
+    half-step velocities (m/s). tool_velocity_z: the tool's velocity along +z (m/s).
+    State per node: node_friction_force [n, 3] (N, the tangential force of the previous
+    step). Outputs per node: node_normal_force [n] (N, for pressure maps),
+    node_tool_force_z [n] (N, z-component of the force this tool puts on the node, for
+    the tool's reaction), node_penalty_energy [n] (J, elastic energy of penalty and stick springs
+    at this step); node_tool_work, node_friction_loss, node_damping_loss [n] (J) are
+    accumulated.
+    """
+    for i in prange(distance.shape[0]):
+        g = distance[i] - offset
+        if g >= 0.0 or node_free[i] == 0:
+            node_friction_force[i, 0] = 0.0
+            node_friction_force[i, 1] = 0.0
+            node_friction_force[i, 2] = 0.0
+            node_normal_force[i] = 0.0
+            node_tool_force_z[i] = 0.0
+            node_penalty_energy[i] = 0.0
+            continue
+        m = node_mass[i]
+        k = penalty_alpha * m / (dt * dt)
+        nx = normal[i, 0]
+        ny = normal[i, 1]
+        nz = normal[i, 2]
+        # velocity of the node relative to the tool
+        rvx = node_v[i, 0]
+        rvy = node_v[i, 1]
+        rvz = node_v[i, 2] - tool_velocity_z
+        rvn = rvx * nx + rvy * ny + rvz * nz
+        fn = -k * g
+        fd = -2.0 * damping_ratio * math.sqrt(k * m) * rvn
+        if fn + fd < 0.0:  # damping may not pull the node onto the tool
+            fd = -fn
+        # tangential slip over the step and the trial stick force
+        tx = (rvx - rvn * nx) * dt
+        ty = (rvy - rvn * ny) * dt
+        tz = (rvz - rvn * nz) * dt
+        ox = node_friction_force[i, 0]
+        oy = node_friction_force[i, 1]
+        oz = node_friction_force[i, 2]
+        on = ox * nx + oy * ny + oz * nz  # keep the old force in the current tangent plane
+        fx = ox - on * nx - k * tx
+        fy = oy - on * ny - k * ty
+        fz = oz - on * nz - k * tz
+        ft = math.sqrt(fx * fx + fy * fy + fz * fz)
+        limit = friction_coefficient * fn
+        if ft > limit:
+            scale = limit / ft
+            # slip beyond the cone: (ft − limit)/k, dissipating limit·slip
+            node_friction_loss[i] += limit * (ft - limit) / k
+            fx *= scale
+            fy *= scale
+            fz *= scale
+            ft = limit
+        node_friction_force[i, 0] = fx
+        node_friction_force[i, 1] = fy
+        node_friction_force[i, 2] = fz
+        node_normal_force[i] = fn
+        node_penalty_energy[i] = 0.5 * (fn * fn + ft * ft) / k
+        fnx = (fn + fd) * nx
+        fny = (fn + fd) * ny
+        fnz = (fn + fd) * nz
+        node_ext_force[i, 0] += fnx + fx
+        node_ext_force[i, 1] += fny + fy
+        node_ext_force[i, 2] += fnz + fz
+        node_tool_force_z[i] = fnz + fz
+        node_damping_loss[i] += -fd * rvn * dt
+        node_tool_work[i] += (fnz + fz) * tool_velocity_z * dt
