@@ -157,6 +157,73 @@ def picture_frame(
 
 @app.command()
 @user_errors
+def form(
+    config: Annotated[Path | None, typer.Argument(
+        help="Forming configuration (TOML); default: the built-in hemisphere reference "
+        "case.")] = None,
+    material: Annotated[str | None, typer.Option("--material", help="Material name or "
+                                                 "TOML file (overrides the config).")] = None,
+    element_size: Annotated[float | None, typer.Option(
+        "--element-size", help="Element edge, mm (overrides [mesh] element_size_mm; the "
+        "source's resolution is 1).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
+        "results/hemisphere"),
+    threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+):
+    """Matched-tool forming over a hemisphere (spec §5.2): the reference case.
+
+    Writes ply<k>_<punch>mm.vtu per ply and frame, results.pvd, shear maps, force and
+    energy plots and summary.json to OUT.
+    """
+    from drapesim.config import load_form_config, with_overrides
+    from drapesim.materials import DEFAULT_MATERIAL, load_material
+    from drapesim.scenarios import hemisphere
+    from drapesim.solver import SimulationUnstable
+
+    _set_threads(threads)
+    cfg, base = load_form_config(config)
+    try:
+        cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
+    except Exception as exc:  # pydantic ValidationError of an override
+        from pydantic import ValidationError
+
+        if isinstance(exc, ValidationError):
+            from drapesim.config import FormConfig
+            from drapesim.io.inputs import format_validation_error
+
+            field, message = format_validation_error(exc, FormConfig)
+            raise InputError(message, field=field) from None
+        raise
+    if material is not None:
+        fabric = load_material(material)
+    elif cfg.material.file is not None:
+        fabric = load_material(base / cfg.material.file)
+    else:
+        fabric = load_material(cfg.material.name or DEFAULT_MATERIAL)
+    try:
+        summary = hemisphere.run(cfg, fabric, out, progress=progress)
+    except SimulationUnstable as exc:
+        _err.print(f"error: the simulation became unstable: {exc}", markup=False)
+        raise typer.Exit(3) from None
+    e = summary["energy"]
+    _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
+               f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
+               "element-cycle)")
+    for frame in summary["frames"]:
+        shear = ", ".join(f"ply {k + 1}: {p['shear_deg']['max_negative']:+.1f}° / "
+                          f"{p['shear_deg']['max_positive']:+.1f}°"
+                          for k, p in enumerate(frame["plies"]))
+        _out.print(f"punch {frame['punch_mm']:g} mm: force {frame['punch_force_N']:.0f} N; "
+                   f"shear min/max {shear}")
+    _out.print(f"energy balance error {e['balance_error_percent']:.2f} %, kinetic/internal "
+               f"{e['kinetic_to_internal_max_percent']:.1f} %, hourglass/internal "
+               f"{e['hourglass_to_internal_max_percent']:.1f} %")
+    _out.print(f"results in {out}")
+
+
+@app.command()
+@user_errors
 def material(
     name: Annotated[str, typer.Argument(help="Shipped material name or material TOML.")] =
     "fcim359",

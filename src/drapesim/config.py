@@ -127,3 +127,30 @@ class FormConfig(_Strict):
                 len(self.blank.orientation_deg) != self.blank.plies:
             raise ValueError("blank.orientation_deg needs one value per ply")
         return self
+
+
+def load_form_config(path=None):
+    """The forming configuration: built-in defaults (the reference case) or a TOML file.
+
+    Returns (config, folder relative to which a [material] file is resolved).
+    """
+    from pathlib import Path
+
+    from drapesim.io.inputs import read_toml, validate
+
+    if path is None:
+        return FormConfig(), Path.cwd()
+    path = Path(path)
+    return validate(FormConfig, read_toml(path), path), path.parent
+
+
+def with_overrides(config: FormConfig, **dotted) -> FormConfig:
+    """A copy of the config with dotted keys replaced (``mesh.element_size_mm=2``),
+    validated again; None values are ignored."""
+    data = config.model_dump()
+    for key, value in dotted.items():
+        if value is None:
+            continue
+        section, _, name = key.partition(".")
+        data[section][name] = value
+    return FormConfig.model_validate(data)

@@ -29,43 +29,6 @@ def _cell_key(ix, iy, iz, table_size):
     return ((ix * _HASH_A) ^ (iy * _HASH_B) ^ (iz * _HASH_C)) % table_size
 
 
-@njit(parallel=True, cache=True)
-def node_normals(node_x, elem_nodes, node_corner_ptr, node_corner_index, elem_normal, out):
-    """Unit surface normals at the nodes [n, 3]: the sum of the adjacent elements'
-    (area-weighted) normals, gathered in a fixed order. They make the contact surface's
-    normal continuous across element edges, so the ply–ply gap does not jump when a node
-    passes from one element to the next (which would create energy)."""
-    for e in prange(elem_nodes.shape[0]):
-        i0 = elem_nodes[e, 0]
-        i1 = elem_nodes[e, 1]
-        i2 = elem_nodes[e, 2]
-        i3 = elem_nodes[e, 3]
-        # (x2 − x0) × (x3 − x1): twice the area vector of the quad
-        ax = node_x[i2, 0] - node_x[i0, 0]
-        ay = node_x[i2, 1] - node_x[i0, 1]
-        az = node_x[i2, 2] - node_x[i0, 2]
-        bx = node_x[i3, 0] - node_x[i1, 0]
-        by = node_x[i3, 1] - node_x[i1, 1]
-        bz = node_x[i3, 2] - node_x[i1, 2]
-        elem_normal[e, 0] = ay * bz - az * by
-        elem_normal[e, 1] = az * bx - ax * bz
-        elem_normal[e, 2] = ax * by - ay * bx
-    for n in prange(out.shape[0]):
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        for k in range(node_corner_ptr[n], node_corner_ptr[n + 1]):
-            e = node_corner_index[k] // 4
-            sx += elem_normal[e, 0]
-            sy += elem_normal[e, 1]
-            sz += elem_normal[e, 2]
-        length = math.sqrt(sx * sx + sy * sy + sz * sz)
-        if length > 0.0:
-            out[n, 0] = sx / length
-            out[n, 1] = sy / length
-            out[n, 2] = sz / length
-
-
 @njit(cache=True)
 def element_centroids(node_x, elem_nodes, out):
     for e in range(elem_nodes.shape[0]):
@@ -76,6 +39,8 @@ def element_centroids(node_x, elem_nodes, out):
 
 PROJECTION_TOLERANCE = 0.05
 """A node belongs to an element when its projection lies within [−1 − tol, 1 + tol]²."""
+EDGE_REACH = 1.5
+"""Beyond the element (up to this |ξ|, |η|) the node is in contact with its edge point."""
 
 
 @njit(cache=True, inline="always")
@@ -129,6 +94,97 @@ def _project(node_x, master_elem_nodes, e, x, y, z):
     pz = w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2] + w3 * node_x[i3, 2]
     g = (x - px) * nx + (y - py) * ny + (z - pz) * nz
     return xi, eta, nx, ny, nz, g
+
+
+@njit(cache=True, inline="always")
+def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side):
+    """Closest point of (sx, sy, sz) on element e's bilinear patch (Newton from ξ, η).
+
+    Returns (ξ, η) unclamped after the iterations, the bilinear weights at the clamped
+    point, the unit normal towards the slave's side and the signed distance: along the
+    patch normal inside the element; beyond its edge on the slave's side, the distance
+    to the edge point along the direction to it.
+    """
+    i0 = master_elem_nodes[e, 0]
+    i1 = master_elem_nodes[e, 1]
+    i2 = master_elem_nodes[e, 2]
+    i3 = master_elem_nodes[e, 3]
+    hx = 0.25 * (node_x[i0, 0] - node_x[i1, 0] + node_x[i2, 0] - node_x[i3, 0])
+    hy = 0.25 * (node_x[i0, 1] - node_x[i1, 1] + node_x[i2, 1] - node_x[i3, 1])
+    hz = 0.25 * (node_x[i0, 2] - node_x[i1, 2] + node_x[i2, 2] - node_x[i3, 2])
+    for _ in range(3):
+        w0 = 0.25 * (1.0 - xi) * (1.0 - eta)
+        w1 = 0.25 * (1.0 + xi) * (1.0 - eta)
+        w2 = 0.25 * (1.0 + xi) * (1.0 + eta)
+        w3 = 0.25 * (1.0 - xi) * (1.0 + eta)
+        rx = sx - (w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0]
+                   + w3 * node_x[i3, 0])
+        ry = sy - (w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1]
+                   + w3 * node_x[i3, 1])
+        rz = sz - (w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2]
+                   + w3 * node_x[i3, 2])
+        tux = 0.25 * ((1.0 - eta) * (node_x[i1, 0] - node_x[i0, 0])
+                      + (1.0 + eta) * (node_x[i2, 0] - node_x[i3, 0]))
+        tuy = 0.25 * ((1.0 - eta) * (node_x[i1, 1] - node_x[i0, 1])
+                      + (1.0 + eta) * (node_x[i2, 1] - node_x[i3, 1]))
+        tuz = 0.25 * ((1.0 - eta) * (node_x[i1, 2] - node_x[i0, 2])
+                      + (1.0 + eta) * (node_x[i2, 2] - node_x[i3, 2]))
+        twx = 0.25 * ((1.0 - xi) * (node_x[i3, 0] - node_x[i0, 0])
+                      + (1.0 + xi) * (node_x[i2, 0] - node_x[i1, 0]))
+        twy = 0.25 * ((1.0 - xi) * (node_x[i3, 1] - node_x[i0, 1])
+                      + (1.0 + xi) * (node_x[i2, 1] - node_x[i1, 1]))
+        twz = 0.25 * ((1.0 - xi) * (node_x[i3, 2] - node_x[i0, 2])
+                      + (1.0 + xi) * (node_x[i2, 2] - node_x[i1, 2]))
+        r1 = rx * tux + ry * tuy + rz * tuz
+        r2 = rx * twx + ry * twy + rz * twz
+        a11 = tux * tux + tuy * tuy + tuz * tuz
+        a22 = twx * twx + twy * twy + twz * twz
+        a12 = tux * twx + tuy * twy + tuz * twz - (rx * hx + ry * hy + rz * hz)
+        det = a11 * a22 - a12 * a12
+        if det <= 0.0:
+            break
+        xi += (r1 * a22 - r2 * a12) / det
+        eta += (r2 * a11 - r1 * a12) / det
+    outside = abs(xi) > 1.0 or abs(eta) > 1.0
+    xc = min(max(xi, -1.0), 1.0)
+    ec = min(max(eta, -1.0), 1.0)
+    w0 = 0.25 * (1.0 - xc) * (1.0 - ec)
+    w1 = 0.25 * (1.0 + xc) * (1.0 - ec)
+    w2 = 0.25 * (1.0 + xc) * (1.0 + ec)
+    w3 = 0.25 * (1.0 - xc) * (1.0 + ec)
+    tux = 0.25 * ((1.0 - ec) * (node_x[i1, 0] - node_x[i0, 0])
+                  + (1.0 + ec) * (node_x[i2, 0] - node_x[i3, 0]))
+    tuy = 0.25 * ((1.0 - ec) * (node_x[i1, 1] - node_x[i0, 1])
+                  + (1.0 + ec) * (node_x[i2, 1] - node_x[i3, 1]))
+    tuz = 0.25 * ((1.0 - ec) * (node_x[i1, 2] - node_x[i0, 2])
+                  + (1.0 + ec) * (node_x[i2, 2] - node_x[i3, 2]))
+    twx = 0.25 * ((1.0 - xc) * (node_x[i3, 0] - node_x[i0, 0])
+                  + (1.0 + xc) * (node_x[i2, 0] - node_x[i1, 0]))
+    twy = 0.25 * ((1.0 - xc) * (node_x[i3, 1] - node_x[i0, 1])
+                  + (1.0 + xc) * (node_x[i2, 1] - node_x[i1, 1]))
+    twz = 0.25 * ((1.0 - xc) * (node_x[i3, 2] - node_x[i0, 2])
+                  + (1.0 + xc) * (node_x[i2, 2] - node_x[i1, 2]))
+    nx = tuy * twz - tuz * twy
+    ny = tuz * twx - tux * twz
+    nz = tux * twy - tuy * twx
+    nl = side / math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx *= nl
+    ny *= nl
+    nz *= nl
+    px = w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0] + w3 * node_x[i3, 0]
+    py = w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1] + w3 * node_x[i3, 1]
+    pz = w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2] + w3 * node_x[i3, 2]
+    rx = sx - px
+    ry = sy - py
+    rz = sz - pz
+    d = rx * nx + ry * ny + rz * nz
+    if outside and d > 0.0:
+        dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+        nx = rx / dist
+        ny = ry / dist
+        nz = rz / dist
+        d = dist
+    return xi, eta, w0, w1, w2, w3, nx, ny, nz, d
 
 
 @njit(cache=True)
@@ -215,7 +271,7 @@ def element_neighbours(elem_nodes: np.ndarray) -> np.ndarray:
 
 @njit(parallel=True, cache=True)
 def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node_x, node_v,
-                   node_mass, node_normal, side, offset, penalty_alpha, damping_ratio,
+                   node_mass, side, offset, penalty_alpha, damping_ratio,
                    friction_coefficient, dt,
                    friction_force, normal_force, slave_force, master_force,
                    friction_loss, damping_loss, penalty_energy):
@@ -246,10 +302,11 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         i2 = master_elem_nodes[e, 2]
         i3 = master_elem_nodes[e, 3]
         lim = 1.0 + PROJECTION_TOLERANCE
-        xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, node_x[n, 0],
-                                          node_x[n, 1], node_x[n, 2])
-        # walk to the neighbour across the edge the node has slid over (a clamped
-        # projection would measure the gap to the wrong surface)
+        sx = node_x[n, 0]
+        sy = node_x[n, 1]
+        sz = node_x[n, 2]
+        xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, sx, sy, sz)
+        # walk to the neighbour across the edge the node has slid over
         for _ in range(3):
             if abs(xi) <= lim and abs(eta) <= lim:
                 break
@@ -260,41 +317,38 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
             if nb < 0:
                 break
             e = nb
-            xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, node_x[n, 0],
-                                              node_x[n, 1], node_x[n, 2])
+            xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, sx, sy, sz)
+        if abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH or (nx == 0.0 and ny == 0.0
+                                                              and nz == 0.0):
+            pair[s] = e
+            friction_force[s, 0] = 0.0
+            friction_force[s, 1] = 0.0
+            friction_force[s, 2] = 0.0
+            continue
+        # the contact surface is the element and its edge neighbours: take the one the
+        # node penetrates most (at a valley between two elements the node may lie
+        # inside one's range while it has already crossed the other)
+        xi, eta, w0, w1, w2, w3, nx, ny, nz, d = _closest_on_element(
+            node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
+        best = e
+        if abs(xi) > 0.5 or abs(eta) > 0.5:
+            for k in range(4):
+                c = master_neighbours[e, k]
+                if c < 0:
+                    continue
+                cxi, ceta, cw0, cw1, cw2, cw3, cnx, cny, cnz, cd = _closest_on_element(
+                    node_x, master_elem_nodes, c, sx, sy, sz, 0.0, 0.0, side)
+                if abs(cxi) <= lim and abs(ceta) <= lim and cd < d:
+                    best = c
+                    xi, eta, w0, w1, w2, w3, nx, ny, nz, d = (cxi, ceta, cw0, cw1, cw2,
+                                                              cw3, cnx, cny, cnz, cd)
+        e = best
         pair[s] = e
         i0 = master_elem_nodes[e, 0]
         i1 = master_elem_nodes[e, 1]
         i2 = master_elem_nodes[e, 2]
         i3 = master_elem_nodes[e, 3]
-        if abs(xi) > lim or abs(eta) > lim or (nx == 0.0 and ny == 0.0 and nz == 0.0):
-            # off the ply's edge (or a degenerate element): no contact
-            friction_force[s, 0] = 0.0
-            friction_force[s, 1] = 0.0
-            friction_force[s, 2] = 0.0
-            continue
-        xi = min(max(xi, -1.0), 1.0)
-        eta = min(max(eta, -1.0), 1.0)
-        w0 = 0.25 * (1.0 - xi) * (1.0 - eta)
-        w1 = 0.25 * (1.0 + xi) * (1.0 - eta)
-        w2 = 0.25 * (1.0 + xi) * (1.0 + eta)
-        w3 = 0.25 * (1.0 - xi) * (1.0 + eta)
-        # continuous normal: bilinear interpolation of the nodal normals
-        nx = (w0 * node_normal[i0, 0] + w1 * node_normal[i1, 0] + w2 * node_normal[i2, 0]
-              + w3 * node_normal[i3, 0])
-        ny = (w0 * node_normal[i0, 1] + w1 * node_normal[i1, 1] + w2 * node_normal[i2, 1]
-              + w3 * node_normal[i3, 1])
-        nz = (w0 * node_normal[i0, 2] + w1 * node_normal[i1, 2] + w2 * node_normal[i2, 2]
-              + w3 * node_normal[i3, 2])
-        nl = side / math.sqrt(nx * nx + ny * ny + nz * nz)
-        nx *= nl
-        ny *= nl
-        nz *= nl
-        px = w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0] + w3 * node_x[i3, 0]
-        py = w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1] + w3 * node_x[i3, 1]
-        pz = w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2] + w3 * node_x[i3, 2]
-        g = ((node_x[n, 0] - px) * nx + (node_x[n, 1] - py) * ny
-             + (node_x[n, 2] - pz) * nz) - offset
+        g = d - offset
         if g >= 0.0:
             friction_force[s, 0] = 0.0
             friction_force[s, 1] = 0.0

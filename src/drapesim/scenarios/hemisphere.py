@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drapesim.amplitudes import smooth_step
+from drapesim.amplitudes import GeometricRamp, smooth_step
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
 from drapesim.kernels.contact import rigid_contact
@@ -22,7 +22,6 @@ from drapesim.kernels.plyply import (
     build_hash,
     element_centroids,
     element_neighbours,
-    node_normals,
     pair_slaves,
     plyply_contact,
     scatter_plyply,
@@ -38,31 +37,43 @@ CLAMP_FRACTION = 0.05
 
 @dataclass(frozen=True)
 class PunchMotion:
-    """Punch offset u(t): 0 during clamping, then stroke·S((t − t_c)/(T − t_c))."""
+    """Punch displacement u(t): 0 during clamping, then stroke·a(t − t_c) with a the
+    growing-rate ramp of amplitudes.GeometricRamp (q = 0.5).
+
+    Why not a plain smooth step: early in the stroke the fabric moves with the punch but
+    is barely strained (U grows as u² to u⁵), so the kinetic/internal ratio just after
+    10 % of the stroke is set by the speed there; a ramp whose relative speed u̇/u is
+    bounded by R·√(u/u1) keeps the ratio bounded with less than half the smooth step's
+    duration (q = 1 would outrun the internal energy late in the stroke).
+    """
 
     stroke_m: float
     clamp_s: float
-    duration_s: float
+    ramp: GeometricRamp
+
+    @property
+    def duration_s(self) -> float:
+        return self.clamp_s + self.ramp.duration_s
 
     def offset_m(self, t: float) -> float:
-        return self.stroke_m * smooth_step((t - self.clamp_s) / (self.duration_s - self.clamp_s))
+        return self.stroke_m * self.ramp(t - self.clamp_s)
 
     def velocity_m_per_s(self, t: float) -> float:
-        s = (t - self.clamp_s) / (self.duration_s - self.clamp_s)
-        if s <= 0.0 or s >= 1.0:
-            return 0.0
-        return self.stroke_m / (self.duration_s - self.clamp_s) * 30.0 * s * s * (1 - s) ** 2
+        h = 1e-3 * self.ramp.start_duration_s
+        return self.stroke_m * (self.ramp(t - self.clamp_s + h)
+                                - self.ramp(t - self.clamp_s - h)) / (2.0 * h)
 
     def time_at(self, offset_m: float) -> float:
-        """Inverse of offset_m (bisection; S is monotone)."""
-        lo, hi = self.clamp_s, self.duration_s
-        for _ in range(80):
-            mid = 0.5 * (lo + hi)
-            if self.offset_m(mid) < offset_m:
-                lo = mid
-            else:
-                hi = mid
-        return hi
+        return self.clamp_s + self.ramp.time_at(offset_m / self.stroke_m)
+
+
+PUNCH_RATE_EXPONENT = 0.5
+
+
+def punch_ramp(stroke_time_s: float) -> GeometricRamp:
+    """The ramp whose duration is ``stroke_time_s``."""
+    unit = GeometricRamp(1.0, rate_exponent=PUNCH_RATE_EXPONENT)
+    return GeometricRamp(unit.duration_s / stroke_time_s, rate_exponent=PUNCH_RATE_EXPONENT)
 
 
 @dataclass
@@ -161,14 +172,13 @@ class PlyPlyContact:
         self.friction_force[self.pair < 0] = 0.0
         self._steps_since = 0
 
-    def apply(self, solver, offset: float, alpha: float, damping: float,
-              normals: np.ndarray) -> None:
+    def apply(self, solver, offset: float, alpha: float, damping: float) -> None:
         s, m = solver.state, solver.model
         if self._steps_since >= self.search_interval:
             self._pair(s.node_x)
         self._steps_since += 1
         plyply_contact(self.slave_nodes, self.pair, self.master_elem_nodes, self.neighbours,
-                       s.node_x, s.node_v, m.node_mass, normals, self.side, offset, alpha,
+                       s.node_x, s.node_v, m.node_mass, self.side, offset, alpha,
                        damping, self.friction,
                        solver.dt, self.friction_force, self.normal_force, self.slave_force,
                        self.master_force, self.friction_loss, self.damping_loss,
@@ -199,8 +209,6 @@ class FormingStage:
     alpha: float
     damping: float
     ply_pairs: list = field(default_factory=list)
-    node_normal: np.ndarray | None = None
-    elem_normal: np.ndarray | None = None
     platen_z_m: float = 0.0
     """Upper platen offset from its initial position [m]."""
     platen_v_m_per_s: float = 0.0
@@ -223,17 +231,13 @@ class FormingStage:
                          -self.motion.velocity_m_per_s(t), *args)
         self.lower.apply(solver, 0.0, 0.0, *args)
         self.upper.apply(solver, self.platen_z_m, self.platen_v_m_per_s, *args)
-        if self.ply_pairs:
-            m = solver.model
-            if self.node_normal is None:
-                self.node_normal = np.zeros((m.node_count, 3))
-                self.elem_normal = np.zeros((m.element_count, 3))
-            node_normals(solver.state.node_x, m.elem_nodes, m.node_corner_ptr,
-                         m.node_corner_index, self.elem_normal, self.node_normal)
-        for pair in self.ply_pairs:
-            pair.apply(solver, 2.0 * self.contact_offset_m, self.alpha, self.damping,
-                       self.node_normal)
+        self.apply_plyply(solver)
         self._reaction_N = -float(np.sum(self.upper.force_z))
+
+    def apply_plyply(self, solver) -> None:
+        """Contact between neighbouring plies (both ways)."""
+        for pair in self.ply_pairs:
+            pair.apply(solver, 2.0 * self.contact_offset_m, self.alpha, self.damping)
 
     def after_advance(self, solver) -> None:
         dt = solver.dt
@@ -300,7 +304,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 else default_punch_time_s(config))
     motion = PunchMotion(config.process.punch_stroke_mm * 1e-3,
                          CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION),
-                         duration / (1 - CLAMP_FRACTION))
+                         punch_ramp(duration))
     table = np.array(config.process.blank_holder_force, dtype=float)
     mu_tool = config.process.friction_tool_fabric
     stage = FormingStage(
@@ -327,7 +331,180 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
 
 
+DEFAULT_PUNCH_TIME_S = 0.12
+"""Stroke duration of the reference case (FCIM359, 50 mm): kinetic/internal energy a
+few per cent after the first 10 % of the stroke (docs/validation.md)."""
+
+
 def default_punch_time_s(config: FormConfig) -> float:
-    """Stroke duration for kinetic/internal energy below 5 % (docs/validation.md):
-    scaled with the stroke so that the punch's peak speed stays 1.875·50 mm/25 ms."""
-    return 0.025 * config.process.punch_stroke_mm / 50.0
+    """The reference duration, scaled with √stroke (same peak acceleration)."""
+    return DEFAULT_PUNCH_TIME_S * math.sqrt(config.process.punch_stroke_mm / 50.0)
+
+
+def _punch_label(punch_mm: float) -> str:
+    return f"{punch_mm:g}mm"
+
+
+def shear_statistics(shear_deg: np.ndarray) -> dict:
+    """The summary's shear figures of a set of elements (degrees, signed)."""
+    if shear_deg.size == 0:
+        return {k: 0.0 for k in ("max_positive", "max_negative", "p5", "p25", "median",
+                                 "p75", "p95")}
+    p = np.percentile(shear_deg, [5, 25, 50, 75, 95])
+    return {"max_positive": float(shear_deg.max()), "max_negative": float(shear_deg.min()),
+            "p5": float(p[0]), "p25": float(p[1]), "median": float(p[2]),
+            "p75": float(p[3]), "p95": float(p[4])}
+
+
+@dataclass
+class _Recorder:
+    """Histories and frame outputs of a forming run."""
+
+    setup: FormingSetup
+    out: object
+    frame_steps: dict[int, float]
+    progress_every: int = 1
+    rows: list = field(default_factory=list)
+    frames: list = field(default_factory=list)
+    pvd: list = field(default_factory=list)
+
+    def __call__(self, solver, fields) -> None:
+        su = self.setup
+        e = solver.stats.energies[-1]
+        t = e.time_s
+        st = su.stage
+        self.rows.append((t, su.motion.offset_m(t) * 1e3, st.punch_force_N(),
+                          st.blank_holder_force_N(t), st.platen_z_m * 1e3, e))
+        step = solver.state.step - 1
+        if step in self.frame_steps:
+            self.write_frame(solver, fields, self.frame_steps[step])
+
+    def write_frame(self, solver, fields, punch_mm: float) -> None:
+        from drapesim.io.results import save_figure
+        from drapesim.io.vtk import write_vtu
+        from drapesim.post.maps import top_view_map
+
+        su, m, s = self.setup, self.setup.model, solver.state
+        st = su.stage
+        contact_N = (st.punch.normal_force + st.lower.normal_force + st.upper.normal_force)
+        for pair in st.ply_pairs:
+            np.add.at(contact_N, pair.slave_nodes, pair.normal_force)
+        area = np.bincount(m.elem_nodes.ravel(), weights=np.repeat(0.25 * m.elem_area0, 4),
+                           minlength=m.node_count)
+        shear_deg = np.degrees(fields.shear_rad)
+        centres = s.node_x[m.elem_nodes].mean(axis=1)
+        hole = 0.5 * su.config.tools.hole_diameter_mm * 1e-3
+        formed = np.hypot(centres[:, 0], centres[:, 1]) < hole
+        plies = []
+        outlines = [(0.5 * su.config.tools.punch_diameter_mm, "punch"),
+                    (0.5 * su.config.tools.hole_diameter_mm, "hole")]
+        lim = float(np.max(np.abs(shear_deg))) or 1.0
+        for k, ((e0, e1), (n0, n1)) in enumerate(zip(su.ply_element_ranges,
+                                                     su.ply_node_ranges, strict=True)):
+            name = f"ply{k + 1}_{_punch_label(punch_mm)}"
+            quads = m.elem_nodes[e0:e1] - n0
+            cell = {"shear_deg": shear_deg[e0:e1],
+                    "fibre_strain_1": fields.strain[e0:e1, 0],
+                    "fibre_strain_2": fields.strain[e0:e1, 1],
+                    "stitch_damage": fields.damage[e0:e1],
+                    "yarn_direction_1": fields.directions[e0:e1, 0],
+                    "yarn_direction_2": fields.directions[e0:e1, 1]}
+            point = {"displacement_mm": (s.node_x[n0:n1] - m.node_X[n0:n1]) * 1e3,
+                     "contact_force_N": contact_N[n0:n1],
+                     "contact_pressure_kPa": contact_N[n0:n1] / area[n0:n1] * 1e-3}
+            write_vtu(self.out / f"{name}.vtu", s.node_x[n0:n1], quads, cell, point)
+            self.pvd.append((punch_mm, k, f"{name}.vtu"))
+            save_figure(top_view_map(
+                s.node_x[n0:n1], quads, shear_deg[e0:e1], limit=lim,
+                title=f"Signed shear angle, ply {k + 1}, punch {punch_mm:g} mm",
+                label="shear angle γ [deg]", outlines_mm=outlines),
+                self.out / f"shear_{name}.png")
+            sel = formed[e0:e1]
+            damaged = fields.damage[e0:e1] > 0.0
+            plies.append({
+                "shear_deg": shear_statistics(shear_deg[e0:e1][sel]),
+                "fibre_strain_min": [float(fields.strain[e0:e1, 0].min()),
+                                     float(fields.strain[e0:e1, 1].min())],
+                "stitch_damaged_area_mm2": float(np.sum(m.elem_area0[e0:e1][damaged]) * 1e6),
+            })
+        self.frames.append({"punch_mm": punch_mm, "punch_force_N": st.punch_force_N(),
+                            "blank_holder_force_N": st.blank_holder_force_N(
+                                solver.stats.energies[-1].time_s),
+                            "plies": plies})
+
+
+def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -> dict:
+    """Form the blank; write VTU/PVD per ply and frame, maps, histories and (last)
+    summary.json in ``out_dir``. Returns the summary."""
+    import time
+
+    import numba
+
+    from drapesim.io.results import prepare_out_dir, save_figure, write_json
+    from drapesim.io.vtk import write_pvd
+    from drapesim.post.maps import history_plot
+    from drapesim.solver import ExplicitSolver, HeldNodes
+
+    wall0 = time.perf_counter()
+    su = build(config, fabric)
+    out = prepare_out_dir(out_dir)
+    m = su.model
+    control = HeldNodes.of(m, [], su.motion.duration_s)
+    n_steps = int(np.ceil(su.motion.duration_s / m.time_step_s - 1e-9))
+    frame_steps = {}
+    for f_mm in config.process.frames_mm:
+        k = int(round(su.motion.time_at(f_mm * 1e-3) / m.time_step_s))
+        frame_steps[min(k, n_steps - 1)] = f_mm
+    recorder = _Recorder(su, out, frame_steps)
+    solver = ExplicitSolver(m, control, output_every=max(1, n_steps // 400),
+                            on_output=recorder, stages=[su.stage])
+    solver.extra_output_steps = set(frame_steps)
+    stats = solver.run(progress=progress, description="forming")
+
+    rows = recorder.rows
+    punch = np.array([r[1] for r in rows])
+    energies = [r[5] for r in rows]
+    after = punch >= 0.1 * config.process.punch_stroke_mm
+    kin = np.array([e.kinetic_J for e in energies])
+    internal = np.array([e.internal_J for e in energies])
+    hg = np.array([e.hourglass_J for e in energies])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_ratio = np.where(internal > 0, kin / internal, np.inf)
+        h_ratio = np.where(internal > 0, hg / internal, np.inf)
+    balance = np.array([e.balance_error_percent for e in energies])
+    save_figure(history_plot(punch, {"punch force": np.array([r[2] for r in rows]),
+                                     "blank-holder force": np.array([r[3] for r in rows])},
+                             xlabel="punch displacement [mm]", ylabel="force [N]",
+                             title="Punch and blank-holder forces"), out / "forces.png")
+    save_figure(history_plot(
+        punch, {"work put in (punch, blank holder)": np.array([e.input_J for e in energies]),
+                "internal (stored + damage)": internal, "kinetic": kin, "hourglass": hg,
+                "viscous": np.array([e.viscous_J for e in energies]),
+                "contact (friction, penalty, damping)": np.array([e.contact_J
+                                                                  for e in energies])},
+        xlabel="punch displacement [mm]", ylabel="energy [J]", title="Energy account"),
+        out / "energies.png")
+    write_pvd(out / "results.pvd", recorder.pvd)
+    summary = {
+        "element_size_mm": config.mesh.element_size_mm,
+        "elements": m.element_count,
+        "plies": config.blank.plies,
+        "steps": stats.steps,
+        "time_step_s": m.time_step_s,
+        "punch_time_s": su.motion.duration_s - su.motion.clamp_s,
+        "wall_s": time.perf_counter() - wall0,
+        "ns_per_element_cycle": stats.ns_per_element_cycle(m.element_count),
+        "threads": numba.get_num_threads(),
+        "added_mass_percent": m.added_mass_percent,
+        "material": fabric.name,
+        "energy": {
+            "kinetic_to_internal_max_percent": 100.0 * float(k_ratio[after].max()),
+            "hourglass_to_internal_max_percent": 100.0 * float(h_ratio[after].max()),
+            "balance_error_percent": float(balance[after].max()),
+            "friction_dissipation_J": su.stage.friction_dissipation_J(),
+            "input_J": energies[-1].input_J,
+        },
+        "frames": recorder.frames,
+    }
+    write_json(out / "summary.json", summary)
+    return summary

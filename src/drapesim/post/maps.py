@@ -1,0 +1,52 @@
+"""Top-view maps of element fields (matplotlib PolyCollection)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+
+def top_view_map(node_x_m: np.ndarray, elem_nodes: np.ndarray, values: np.ndarray, *,
+                 title: str, label: str, outlines_mm: list[tuple[float, str]] = (),
+                 limit: float | None = None, cmap: str = "RdBu_r"):
+    """Elements seen from +z coloured by ``values`` with a symmetric diverging scale.
+
+    node_x_m [n, 3] current positions (m), elem_nodes [m, 4], values [m]; outlines_mm:
+    circles (radius in mm, label) drawn on top, e.g. the punch and the hole.
+    """
+    xy = node_x_m[:, :2] * 1e3
+    polys = xy[elem_nodes]
+    lim = float(limit if limit is not None else max(np.max(np.abs(values)), 1e-9))
+    fig, ax = plt.subplots(figsize=(6.8, 6))
+    coll = PolyCollection(polys, array=values, cmap=cmap, edgecolors="none")
+    coll.set_clim(-lim, lim)
+    ax.add_collection(coll)
+    for radius, name in outlines_mm:
+        ax.add_patch(Circle((0, 0), radius, fill=False, ls="--", lw=0.9, color="k"))
+        ax.annotate(name, (radius * 0.71, radius * 0.71), fontsize=7)
+    ax.set_xlim(xy[:, 0].min(), xy[:, 0].max())
+    ax.set_ylim(xy[:, 1].min(), xy[:, 1].max())
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_title(title, fontsize=10)
+    bar = fig.colorbar(coll, ax=ax, shrink=0.85)
+    bar.set_label(label)
+    return fig
+
+
+def history_plot(x, series: dict[str, np.ndarray], *, xlabel: str, ylabel: str, title: str):
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for name, y in series.items():
+        ax.plot(x, y, lw=1.3, label=name)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

@@ -1,0 +1,88 @@
+"""Forming: clamping equilibrium and energy, symmetry of a woven ply, NCF asymmetry.
+
+The forming runs here are coarse (10 mm elements, one ply, a short fast stroke) so that
+the suite stays short; docs/validation.md records the reference-case studies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drapesim.config import FormConfig
+from drapesim.materials import load_material, woven_law
+from drapesim.scenarios import hemisphere as hs
+from drapesim.solver import ExplicitSolver, HeldNodes
+
+
+def test_clamping_two_plies_balances_force_and_energy():
+    cfg = FormConfig.model_validate({
+        "mesh": {"element_size_mm": 10.0}, "blank": {"plies": 2},
+        "process": {"punch_stroke_mm": 0.001, "frames_mm": [0.001], "punch_time_ms": 5.0}})
+    su = hs.build(cfg, load_material("fcim359"))
+    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
+                            output_every=500, stages=[su.stage])
+    solver.run(progress=False)
+    st = su.stage
+    bhf = st.blank_holder_force_N(su.motion.duration_s)
+    assert bhf == pytest.approx(1200.0, rel=1e-3)
+    # the stack carries the blank-holder force from platen to platen through the plies
+    assert -np.sum(st.upper.force_z) == pytest.approx(bhf, rel=0.02)
+    assert np.sum(st.lower.force_z) == pytest.approx(bhf, rel=0.02)
+    between = sum(float(np.sum(p.normal_force)) for p in st.ply_pairs)
+    assert between == pytest.approx(bhf, rel=0.05)
+    assert max(e.balance_error_percent for e in solver.stats.energies) < 0.1
+
+
+def _coarse_form(fabric, stroke_mm=30.0):
+    cfg = FormConfig.model_validate({
+        "mesh": {"element_size_mm": 10.0}, "blank": {"plies": 1},
+        "process": {"punch_stroke_mm": stroke_mm, "frames_mm": [stroke_mm],
+                    "punch_time_ms": 30.0}})
+    su = hs.build(cfg, fabric)
+    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
+                            output_every=1000, stages=[su.stage])
+    solver.run(progress=False)
+    solver.evaluate_fields()
+    centres = su.model.node_X[su.model.elem_nodes].mean(axis=1)[:, :2]
+    return np.degrees(solver.fields.shear_rad), centres, solver
+
+
+def _mirror_index(centres, transform):
+    """Index of the element whose reference centre is the transformed centre."""
+    target = transform(centres)
+    key = {tuple(np.round(c * 1e4).astype(int)): i for i, c in enumerate(centres)}
+    return np.array([key[tuple(np.round(t * 1e4).astype(int))] for t in target])
+
+
+@pytest.fixture(scope="module")
+def woven_run():
+    fcim = load_material("fcim359")
+    woven = dataclasses.replace(fcim, name="woven-test",
+                                shear=woven_law([112.19, 137.06, 29.56]))
+    return _coarse_form(woven)
+
+
+def test_woven_shear_map_is_four_fold_symmetric(woven_run):
+    shear, centres, solver = woven_run
+    assert np.abs(shear).max() > 5.0, "the ply was sheared"
+    # mirror in x or y flips the sign of γ (one yarn direction reverses); the diagonal
+    # mirror swaps the families and keeps it
+    for transform, sign in ((lambda c: c * [-1, 1], -1), (lambda c: c * [1, -1], -1),
+                            (lambda c: c[:, ::-1], 1)):
+        mirror = _mirror_index(centres, transform)
+        assert np.abs(shear - sign * shear[mirror]).max() < 1.0
+    assert max(e.balance_error_percent for e in solver.stats.energies) < 2.0
+
+
+def test_ncf_shows_the_stitch_asymmetry(woven_run):
+    shear, centres, _ = _coarse_form(load_material("fcim359"))
+    woven_shear = woven_run[0]
+    inside = np.hypot(centres[:, 0], centres[:, 1]) < 0.052
+    # the stitch stiffens positive shear: the positive extreme is smaller than the
+    # negative one, while the symmetric woven law gives equal extremes
+    assert abs(shear[inside].min()) > 1.3 * shear[inside].max()
+    w = woven_shear[inside]
+    assert abs(abs(w.min()) - w.max()) < 1.0
