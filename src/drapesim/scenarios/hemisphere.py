@@ -10,6 +10,7 @@ a smooth step, after a clamping phase in which the blank-holder force ramps up s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
