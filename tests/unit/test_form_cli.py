@@ -1,0 +1,63 @@
+"""`drapesim form` end to end on a tiny case: files, names and summary keys."""
+
+from __future__ import annotations
+
+import json
+
+import meshio
+from typer.testing import CliRunner
+
+from drapesim.cli import app
+
+CONFIG = """
+[mesh]
+element_size_mm = 20.0
+[blank]
+plies = 2
+[process]
+punch_stroke_mm = 10.0
+frames_mm = [5.0, 10.0]
+punch_time_ms = 8.0
+blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
+"""
+
+
+def test_form_writes_the_promised_outputs(tmp_path):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(CONFIG)
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["form", str(cfg), "--out", str(out), "--no-progress"])
+    assert result.exit_code == 0, result.output
+    for name in ("ply1_5mm.vtu", "ply2_5mm.vtu", "ply1_10mm.vtu", "ply2_10mm.vtu",
+                 "results.pvd", "forces.png", "energies.png", "shear_ply1_10mm.png",
+                 "summary.json"):
+        assert (out / name).is_file(), name
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("element_size_mm", "elements", "steps", "wall_s", "ns_per_element_cycle",
+                "added_mass_percent"):
+        assert key in s
+    assert set(s["energy"]) >= {"kinetic_to_internal_max_percent",
+                                "hourglass_to_internal_max_percent", "balance_error_percent"}
+    assert [f["punch_mm"] for f in s["frames"]] == [5.0, 10.0]
+    # mid-stroke the punch pushes (at the end of this very fast stroke the fabric may
+    # momentarily lift off the decelerating punch)
+    assert s["frames"][0]["punch_force_N"] > 0
+    frame = s["frames"][-1]
+    assert len(frame["plies"]) == 2
+    ply = frame["plies"][0]
+    assert set(ply["shear_deg"]) == {"max_positive", "max_negative", "p5", "p25", "median",
+                                     "p75", "p95"}
+    assert ply["shear_deg"]["max_negative"] <= 0 <= ply["shear_deg"]["max_positive"]
+    assert len(ply["fibre_strain_min"]) == 2 and "stitch_damaged_area_mm2" in ply
+    mesh = meshio.read(out / "ply1_10mm.vtu")
+    assert "shear_deg" in mesh.cell_data and "contact_pressure_kPa" in mesh.point_data
+    assert "ply1_10mm.vtu" in (out / "results.pvd").read_text()
+
+
+def test_form_refuses_a_punch_that_does_not_fit(tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[tools]\npunch_diameter_mm = 103.5\n")
+    result = CliRunner().invoke(app, ["form", str(cfg), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert "does not fit" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
