@@ -112,3 +112,31 @@ def test_results_identical_with_one_and_two_threads():
     assert np.abs(x1 - su.model.node_X).max() > 1e-4, "the frame moved"
     assert np.array_equal(x1, x2) and np.array_equal(f1, f2) and np.array_equal(g1, g2)
     assert e1 == e2
+
+
+def test_time_loop_allocates_no_arrays():
+    import tracemalloc
+
+    fabric = load_material("fcim359")
+    su = pf.setup(fabric, "positive", element_size_mm=2.0, ramp_rate_per_s=400.0)
+    solver = ExplicitSolver(su.model, su.control)
+    for _ in range(5):
+        solver.step()
+    # fill_affine must agree with the closed form it writes element by element
+    a = np.empty((3, 3))
+    su.control.fill_affine(1e-3, a)
+    h = su.control.half_angle(su.control.displacement_m(1e-3))
+    u = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    v = np.array([-1.0, 1.0, 0.0]) / np.sqrt(2)
+    ref = (np.sqrt(2) * np.cos(h) * np.outer(u, u) + np.sqrt(2) * np.sin(h) * np.outer(v, v)
+           + np.diag([0, 0, 1.0]))
+    np.testing.assert_allclose(a, ref, atol=1e-15)
+    tracemalloc.start()
+    base, _ = tracemalloc.get_traced_memory()
+    tracemalloc.reset_peak()
+    for _ in range(300):
+        solver.step()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    # one node array of this model is 5 k nodes × 3 × 8 B = 120 kB: none may appear
+    assert peak - base < 16 * 1024

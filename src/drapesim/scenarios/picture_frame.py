@@ -121,9 +121,15 @@ class FrameControl:
         return math.acos(1.0 / math.sqrt(2.0) + d_m / (2.0 * self.frame_length_m))
 
     def fill_affine(self, time_s: float, out: np.ndarray) -> None:
+        # A = √2·cos(θ/2)·u⊗u + √2·sin(θ/2)·v⊗v + e_z⊗e_z with u = (1,1)/√2,
+        # v = (−1,1)/√2, written element by element: the time loop allocates nothing
         h = self.half_angle(self.displacement_m(time_s))
-        out[:, :] = (math.sqrt(2.0) * math.cos(h)) * _UU + (math.sqrt(2.0) * math.sin(h)) * _VV
-        out += _ZZ
+        a = math.sqrt(2.0) * math.cos(h)
+        b = math.sqrt(2.0) * math.sin(h)
+        out[0, 0] = out[1, 1] = 0.5 * (a + b)
+        out[0, 1] = out[1, 0] = 0.5 * (a - b)
+        out[0, 2] = out[1, 2] = out[2, 0] = out[2, 1] = 0.0
+        out[2, 2] = 1.0
 
     def affine_rate(self, d_m: float) -> np.ndarray:
         """∂A/∂d [1/m], shape [3, 3]."""
