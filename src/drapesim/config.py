@@ -95,6 +95,9 @@ class MaterialSection(_Strict):
 class NumericsSection(_Strict):
     time_step_safety: float = Field(default=0.9, gt=0.0, le=1.0)
     hourglass_coefficient: float = Field(default=0.01, ge=0.0, le=1.0)
+    hourglass_out_of_plane: float = Field(
+        default=0.0, ge=0.0, le=1.0, description="share of the hourglass stiffness "
+        "kept for the out-of-plane (warping) hourglass")
     bulk_viscosity: float = Field(default=0.06, ge=0.0, lt=1.0)
     contact_penalty: float = Field(default=0.1, gt=0.0, le=0.25,
                                    description="α in k = α·m/Δt²")

@@ -146,6 +146,8 @@ class Model:
     physical_mass_kg: float
     added_mass_kg: float
     ply_count: int = 1
+    hourglass_out_of_plane: float = 0.0
+    """β: share of the hourglass stiffness kept for the out-of-plane hourglass."""
 
     @property
     def node_count(self) -> int:
@@ -186,6 +188,7 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
                 hourglass_coefficient: float = DEFAULT_HOURGLASS_COEFFICIENT,
                 safety: float = DEFAULT_SAFETY,
                 bulk_viscosity: float = DEFAULT_BULK_VISCOSITY,
+                hourglass_out_of_plane: float = 0.0,
                 target_time_step_s: float | None = None) -> Model:
     """Assemble plies into one Model.
 
@@ -252,6 +255,7 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         elem_area0=geom.elem_area0, elem_dNdG=geom.elem_dNdG,
         elem_hg_vector=geom.elem_hg_vector, elem_hg_stiffness=hg_k,
         elem_viscosity=viscosity, bulk_viscosity=bulk_viscosity,
+        hourglass_out_of_plane=hourglass_out_of_plane,
         elem_density_scale=scale, elem_critical_step_s=crit, time_step_s=time_step,
         safety=safety, hourglass_coefficient=hourglass_coefficient,
         physical_mass_kg=physical, added_mass_kg=float(np.sum(elem_mass)) - physical,

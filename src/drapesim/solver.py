@@ -151,7 +151,8 @@ class ExplicitSolver:
                                m.elem_hg_vector, m.elem_hg_stiffness, m.elem_viscosity,
                                m.elem_yarn_weight, m.elem_shear_weight, s.elem_gamma_max,
                                s.elem_dissipation, s.elem_viscous_work, s.elem_flag,
-                               self.dt, *self._law, s.corner_force)
+                               self.dt, m.hourglass_out_of_plane, *self._law,
+                               s.corner_force)
 
     def advance(self) -> None:
         m, s, dt = self.model, self.state, self.dt
@@ -180,8 +181,9 @@ class ExplicitSolver:
         m, s, f = self.model, self.state, self.fields
         element_fields(s.node_x, m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
                        m.elem_hg_stiffness, m.elem_yarn_weight, m.elem_shear_weight,
-                       s.elem_gamma_max, *self._law, f.shear_rad, f.strain, f.damage,
-                       f.directions, f.stored_J, f.hourglass_J)
+                       s.elem_gamma_max, m.hourglass_out_of_plane, *self._law,
+                       f.shear_rad, f.strain, f.damage, f.directions, f.stored_J,
+                       f.hourglass_J)
 
     def output_step(self) -> EnergySample:
         """One step that also samples fields and energies at its start time t_n."""

@@ -13,12 +13,13 @@ from drapesim.state import ElementFields, State
 
 
 def single_element(X, G1=(1.0, 0.0, 0.0), G2=(0.0, 1.0, 0.0), hourglass=0.05,
-                   yarns=(1.0, 1.0), material="fcim359"):
+                   yarns=(1.0, 1.0), material="fcim359", out_of_plane=0.0):
     mesh = PlyMesh(node_X=np.asarray(X, dtype=float), elem_nodes=np.array([[0, 1, 2, 3]]),
                    elem_G=np.array([[G1, G2]], dtype=float),
                    elem_yarn_present=np.array([yarns], dtype=float))
     fabric = load_material(material)
-    return build_model([mesh], fabric, hourglass_coefficient=hourglass)
+    return build_model([mesh], fabric, hourglass_coefficient=hourglass,
+                       hourglass_out_of_plane=out_of_plane)
 
 
 def energy_and_force(model, x, gamma_max=0.0):
@@ -64,9 +65,10 @@ def _deform(X, seed, shear=0.35, stretch=0.004, noise=0.08e-3):
 
 
 @pytest.mark.parametrize("shape", sorted(REFERENCE))
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_forces_are_energy_gradient(shape, seed):
-    model = single_element(REFERENCE[shape], G1=(0.8, 0.6, 0.0), G2=(-0.6, 0.8, 0.0))
+@pytest.mark.parametrize("seed, out_of_plane", [(1, 0.0), (2, 0.0), (3, 0.3)])
+def test_forces_are_energy_gradient(shape, seed, out_of_plane):
+    model = single_element(REFERENCE[shape], G1=(0.8, 0.6, 0.0), G2=(-0.6, 0.8, 0.0),
+                           out_of_plane=out_of_plane)
     x = _deform(REFERENCE[shape], seed)
     # history ahead of the current shear: damage frozen, W a potential of x
     energy, force, _ = energy_and_force(model, x, gamma_max=0.62)
@@ -126,6 +128,10 @@ def test_hourglass_mode_is_resisted():
     xw[:, 2] += u * h
     ew, fw, _ = energy_and_force(ctrl, xw)
     assert ew < 1e-6 * e1
+    # unless a share β of the stiffness is kept for it
+    part = single_element(X, hourglass=0.05, out_of_plane=0.2)
+    ep, _, _ = energy_and_force(part, xw)
+    assert ep == pytest.approx(0.2 * e1, rel=1e-6)
 
 
 def test_single_family_element_has_no_shear():

@@ -58,16 +58,19 @@ def _stitch_virgin_energy(gamma, stitch):
 def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                            elem_hg_stiffness, elem_viscosity, elem_yarn_weight,
                            elem_shear_weight, elem_gamma_max, elem_dissipation,
-                           elem_viscous_work, elem_flag, dt, tension_stiffness,
-                           compression_ratio, poly, stitch, table_x, table_y, table_d,
-                           corner_force):
+                           elem_viscous_work, elem_flag, dt, hg_out_of_plane,
+                           tension_stiffness, compression_ratio, poly, stitch, table_x,
+                           table_y, table_d, corner_force):
     """Internal corner forces [N] into ``corner_force`` [m, 4, 3].
 
     Also updates the stitch history ``elem_gamma_max`` [m] (rad), the damage dissipation
     ``elem_dissipation`` [m] (J), the work of the yarn bulk viscosity
     ``elem_viscous_work`` [m] (J) and ``elem_flag`` [m] (FLAG_COLLAPSED where an element
     has folded flat). ``node_v`` [n, 3] are the half-step velocities (m/s) the linear
-    bulk viscosity T_v = elem_viscosity·ε̇ (N/m) acts on; ``dt`` the step (s)."""
+    bulk viscosity T_v = elem_viscosity·ε̇ (N/m) acts on; ``dt`` the step (s);
+    ``hg_out_of_plane`` β: the share of the hourglass stiffness kept for the
+    out-of-plane hourglass (0: free, as a membrane; a small β regularises element-scale
+    zigzag wrinkles where contact acts on both faces)."""
     m = elem_nodes.shape[0]
     onset = stitch[STITCH_ONSET]
     failure = stitch[STITCH_FAILURE]
@@ -203,16 +206,22 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
                 ny *= rj
                 nz *= rj
                 sn = qx * nx + qy * ny + qz * nz
-                qx -= sn * nx
-                qy -= sn * ny
-                qz -= sn * nz
-                r = sn * rj * k
-                bx = a2y * qz - a2z * qy
-                by = a2z * qx - a2x * qz
-                bz = a2x * qy - a2y * qx
-                cx = qy * a1z - qz * a1y
-                cy = qz * a1x - qx * a1z
-                cz = qx * a1y - qy * a1x
+                # q_t: the in-plane part; the out-of-plane part keeps the fraction β of
+                # the stiffness: W = ½k(|q_t|² + β·s²)
+                tqx = qx - sn * nx
+                tqy = qy - sn * ny
+                tqz = qz - sn * nz
+                drop = (1.0 - hg_out_of_plane) * sn
+                qx -= drop * nx
+                qy -= drop * ny
+                qz -= drop * nz
+                r = drop * rj * k
+                bx = a2y * tqz - a2z * tqy
+                by = a2z * tqx - a2x * tqz
+                bz = a2x * tqy - a2y * tqx
+                cx = tqy * a1z - tqz * a1y
+                cy = tqz * a1x - tqx * a1z
+                cz = tqx * a1y - tqy * a1x
             qx *= k
             qy *= k
             qz *= k
@@ -258,14 +267,15 @@ def gather_corner_forces(corner_force, node_corner_ptr, node_corner_index, node_
 @njit(parallel=True, cache=True)
 def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                    elem_hg_stiffness, elem_yarn_weight, elem_shear_weight, elem_gamma_max,
-                   tension_stiffness, compression_ratio, poly, stitch, table_x, table_y,
+                   hg_out_of_plane, tension_stiffness, compression_ratio, poly, stitch,
+                   table_x, table_y,
                    table_d, out_shear, out_strain, out_damage, out_dirs, out_stored,
                    out_hourglass):
     """Per-element output fields at the current positions (not called every step).
 
     out_shear [m] rad (signed γ), out_strain [m, 2] (ε1, ε2), out_damage [m] (D),
     out_dirs [m, 2, 3] (â1, â2), out_stored [m] J (yarn + shear energy stored),
-    out_hourglass [m] J (½·k·|q_t|²).
+    out_hourglass [m] J (½·k·(|q_t|² + β·s²)).
     """
     for e in prange(elem_nodes.shape[0]):
         a1x = a1y = a1z = a2x = a2y = a2z = 0.0
@@ -313,5 +323,5 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
         nz = a1x * a2y - a1y * a2x
         jac = math.sqrt(nx * nx + ny * ny + nz * nz)
         sn = (qx * nx + qy * ny + qz * nz) / jac if jac > 0.0 else 0.0
-        out_hourglass[e] = 0.5 * elem_hg_stiffness[e] * (qx * qx + qy * qy + qz * qz
-                                                          - sn * sn)
+        q2 = qx * qx + qy * qy + qz * qz
+        out_hourglass[e] = 0.5 * elem_hg_stiffness[e] * (q2 - (1.0 - hg_out_of_plane) * sn * sn)

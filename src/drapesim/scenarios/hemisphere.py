@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drapesim.amplitudes import GeometricRamp, smooth_step
+from drapesim.amplitudes import smooth_step
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
 from drapesim.kernels.contact import rigid_contact
@@ -38,43 +38,38 @@ CLAMP_FRACTION = 0.05
 
 @dataclass(frozen=True)
 class PunchMotion:
-    """Punch displacement u(t): 0 during clamping, then stroke·a(t − t_c) with a the
-    growing-rate ramp of amplitudes.GeometricRamp (q = 0.5).
+    """Punch displacement u(t): 0 during clamping, then stroke·S((t − t_c)/(T − t_c)),
+    S the quintic smooth step (zero velocity and acceleration at both ends, spec §4).
 
-    Why not a plain smooth step: early in the stroke the fabric moves with the punch but
-    is barely strained (U grows as u² to u⁵), so the kinetic/internal ratio just after
-    10 % of the stroke is set by the speed there; a ramp whose relative speed u̇/u is
-    bounded by R·√(u/u1) keeps the ratio bounded with less than half the smooth step's
-    duration (q = 1 would outrun the internal energy late in the stroke).
+    A growing-rate ramp (amplitudes.GeometricRamp) would keep kinetic/internal lower
+    early in the stroke, but it puts the highest punch speed near the end, and stopping
+    from it makes the fabric lift off and re-impact the tools: the smooth step stops
+    gently (docs/validation.md).
     """
 
     stroke_m: float
     clamp_s: float
-    ramp: GeometricRamp
-
-    @property
-    def duration_s(self) -> float:
-        return self.clamp_s + self.ramp.duration_s
+    duration_s: float
 
     def offset_m(self, t: float) -> float:
-        return self.stroke_m * self.ramp(t - self.clamp_s)
+        return self.stroke_m * smooth_step((t - self.clamp_s) / (self.duration_s - self.clamp_s))
 
     def velocity_m_per_s(self, t: float) -> float:
-        h = 1e-3 * self.ramp.start_duration_s
-        return self.stroke_m * (self.ramp(t - self.clamp_s + h)
-                                - self.ramp(t - self.clamp_s - h)) / (2.0 * h)
+        s = (t - self.clamp_s) / (self.duration_s - self.clamp_s)
+        if s <= 0.0 or s >= 1.0:
+            return 0.0
+        return self.stroke_m / (self.duration_s - self.clamp_s) * 30.0 * s * s * (1 - s) ** 2
 
     def time_at(self, offset_m: float) -> float:
-        return self.clamp_s + self.ramp.time_at(offset_m / self.stroke_m)
-
-
-PUNCH_RATE_EXPONENT = 0.5
-
-
-def punch_ramp(stroke_time_s: float) -> GeometricRamp:
-    """The ramp whose duration is ``stroke_time_s``."""
-    unit = GeometricRamp(1.0, rate_exponent=PUNCH_RATE_EXPONENT)
-    return GeometricRamp(unit.duration_s / stroke_time_s, rate_exponent=PUNCH_RATE_EXPONENT)
+        """Inverse of offset_m (bisection; S is monotone)."""
+        lo, hi = self.clamp_s, self.duration_s
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if self.offset_m(mid) < offset_m:
+                lo = mid
+            else:
+                hi = mid
+        return hi
 
 
 @dataclass
@@ -292,6 +287,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     target = num.mass_scaling_time_step_us * 1e-6 if num.mass_scaling_time_step_us else None
     model = build_model(meshes, fabric, hourglass_coefficient=num.hourglass_coefficient,
                         safety=num.time_step_safety, bulk_viscosity=num.bulk_viscosity,
+                        hourglass_out_of_plane=num.hourglass_out_of_plane,
                         target_time_step_s=target)
     n = model.node_count
     radius_hole = 0.5 * tools.hole_diameter_mm * 1e-3
@@ -305,7 +301,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 else default_punch_time_s(config))
     motion = PunchMotion(config.process.punch_stroke_mm * 1e-3,
                          CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION),
-                         punch_ramp(duration))
+                         duration / (1 - CLAMP_FRACTION))
     table = np.array(config.process.blank_holder_force, dtype=float)
     mu_tool = config.process.friction_tool_fabric
     stage = FormingStage(
@@ -332,9 +328,11 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
 
 
-DEFAULT_PUNCH_TIME_S = 0.12
-"""Stroke duration of the reference case (FCIM359, 50 mm): kinetic/internal energy a
-few per cent after the first 10 % of the stroke (docs/validation.md)."""
+DEFAULT_PUNCH_TIME_S = 0.1
+"""Stroke duration of the reference case (FCIM359, 50 mm). Kinetic/internal energy
+stays below 5 % only in the second half of the stroke at this speed; just after 10 % of
+the stroke, where the fabric moves but is barely strained, it is far higher
+(docs/validation.md)."""
 
 
 def default_punch_time_s(config: FormConfig) -> float:
