@@ -24,8 +24,11 @@ def frame_angle_rad(displacement_mm, frame_length_mm: float):
 
 
 def frame_shear_rad(displacement_mm, frame_length_mm: float):
-    """Frame shear angle γ_f = π/2 − θ, rad (≥ 0 for d ≥ 0)."""
-    return 0.5 * np.pi - frame_angle_rad(displacement_mm, frame_length_mm)
+    """Frame shear angle γ_f = π/2 − θ, rad (≥ 0 for d ≥ 0; exactly 0 at d = 0, where
+    π/2 − 2·arccos(1/√2) would leave a round-off of either sign)."""
+    d = np.asarray(displacement_mm, dtype=float)
+    shear = 0.5 * np.pi - frame_angle_rad(d, frame_length_mm)
+    return np.where(d == 0.0, 0.0, shear)
 
 
 def displacement_for_shear_mm(shear_rad, frame_length_mm: float):
