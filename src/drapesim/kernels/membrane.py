@@ -126,14 +126,25 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
             # linear bulk viscosity on the yarn strain rates ε̇_i = â_i·ȧ_i: damps the
             # highest modes, which the kinked tension/compression law would otherwise
             # pump energy into (explicit integration of a bilinear spring)
-            rate1 = 0.0
-            rate2 = 0.0
-            for a in range(4):
-                n = elem_nodes[e, a]
-                vn = node_v[n, 0] * u1x + node_v[n, 1] * u1y + node_v[n, 2] * u1z
-                wn = node_v[n, 0] * u2x + node_v[n, 1] * u2y + node_v[n, 2] * u2z
-                rate1 += elem_dNdG[e, 0, a] * vn
-                rate2 += elem_dNdG[e, 1, a] * wn
+            # ȧ_i = Σ_a dNdG[i, a]·v_a, unrolled over the corners already loaded
+            vx0 = node_v[n0, 0]
+            vy0 = node_v[n0, 1]
+            vz0 = node_v[n0, 2]
+            vx1 = node_v[n1, 0]
+            vy1 = node_v[n1, 1]
+            vz1 = node_v[n1, 2]
+            vx2 = node_v[n2, 0]
+            vy2 = node_v[n2, 1]
+            vz2 = node_v[n2, 2]
+            vx3 = node_v[n3, 0]
+            vy3 = node_v[n3, 1]
+            vz3 = node_v[n3, 2]
+            rate1 = (u1x * (d10 * vx0 + d11 * vx1 + d12 * vx2 + d13 * vx3)
+                     + u1y * (d10 * vy0 + d11 * vy1 + d12 * vy2 + d13 * vy3)
+                     + u1z * (d10 * vz0 + d11 * vz1 + d12 * vz2 + d13 * vz3))
+            rate2 = (u2x * (d20 * vx0 + d21 * vx1 + d22 * vx2 + d23 * vx3)
+                     + u2y * (d20 * vy0 + d21 * vy1 + d22 * vy2 + d23 * vy3)
+                     + u2z * (d20 * vz0 + d21 * vz1 + d22 * vz2 + d23 * vz3))
             tv1 = elem_yarn_weight[e, 0] * eta * rate1
             tv2 = elem_yarn_weight[e, 1] * eta * rate2
             elem_viscous_work[e] += elem_area0[e] * (tv1 * rate1 + tv2 * rate2) * dt
