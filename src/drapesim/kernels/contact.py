@@ -23,6 +23,33 @@ import math
 from numba import njit, prange
 
 
+@njit(cache=True, inline="always")
+def coulomb_return_mapping(ox, oy, oz, nx, ny, nz, vx, vy, vz, k, dt, mu, fn):
+    """Regularised Coulomb friction for one contact and one step.
+
+    The previous tangential force (ox, oy, oz), projected on the current tangent plane
+    (normal n), minus k·Δu_t (Δu_t the tangential part of the relative velocity v times
+    dt) is the trial stick force; beyond the cone μ·f_n it is scaled back onto it.
+    Returns (fx, fy, fz, |f_t|, dissipated energy μ·f_n·slip in J).
+    """
+    vn = vx * nx + vy * ny + vz * nz
+    on = ox * nx + oy * ny + oz * nz
+    fx = ox - on * nx - k * (vx - vn * nx) * dt
+    fy = oy - on * ny - k * (vy - vn * ny) * dt
+    fz = oz - on * nz - k * (vz - vn * nz) * dt
+    ft = math.sqrt(fx * fx + fy * fy + fz * fz)
+    limit = mu * fn
+    loss = 0.0
+    if ft > limit:
+        loss = limit * (ft - limit) / k
+        scale = limit / ft
+        fx *= scale
+        fy *= scale
+        fz *= scale
+        ft = limit
+    return fx, fy, fz, ft, loss
+
+
 @njit(parallel=True, cache=True)
 def rigid_contact(distance, normal, node_v, node_mass, node_free, offset, penalty_alpha,
                   damping_ratio, friction_coefficient, tool_velocity_z, dt,
@@ -63,27 +90,10 @@ def rigid_contact(distance, normal, node_v, node_mass, node_free, offset, penalt
         fd = -2.0 * damping_ratio * math.sqrt(k * m) * rvn
         if fn + fd < 0.0:  # damping may not pull the node onto the tool
             fd = -fn
-        # tangential slip over the step and the trial stick force
-        tx = (rvx - rvn * nx) * dt
-        ty = (rvy - rvn * ny) * dt
-        tz = (rvz - rvn * nz) * dt
-        ox = node_friction_force[i, 0]
-        oy = node_friction_force[i, 1]
-        oz = node_friction_force[i, 2]
-        on = ox * nx + oy * ny + oz * nz  # keep the old force in the current tangent plane
-        fx = ox - on * nx - k * tx
-        fy = oy - on * ny - k * ty
-        fz = oz - on * nz - k * tz
-        ft = math.sqrt(fx * fx + fy * fy + fz * fz)
-        limit = friction_coefficient * fn
-        if ft > limit:
-            scale = limit / ft
-            # slip beyond the cone: (ft − limit)/k, dissipating limit·slip
-            node_friction_loss[i] += limit * (ft - limit) / k
-            fx *= scale
-            fy *= scale
-            fz *= scale
-            ft = limit
+        fx, fy, fz, ft, loss = coulomb_return_mapping(
+            node_friction_force[i, 0], node_friction_force[i, 1], node_friction_force[i, 2],
+            nx, ny, nz, rvx, rvy, rvz, k, dt, friction_coefficient, fn)
+        node_friction_loss[i] += loss
         node_friction_force[i, 0] = fx
         node_friction_force[i, 1] = fy
         node_friction_force[i, 2] = fz

@@ -13,9 +13,9 @@ forces are the exact gradient ∂W_e/∂x_a (tests check it by finite difference
                                                      + dNdG[1,a]·(q_t × a1))]
     v_i = T_i·â_i + F_norm(γ)·(â_j − sin γ·â_i)/λ_i,   s = q·n,   J = |a1 × a2|
 
-Kernels write per-element corner forces; :func:`gather_corner_forces` sums them per node
-through a fixed node→corner list, so the assembly is race-free and gives bitwise the
-same result for any thread count.
+Kernels write per-element corner forces; kernels.integrate.gather_and_advance sums them
+per node through a fixed node→corner list, so the assembly is race-free and gives
+bitwise the same result for any thread count.
 """
 
 from __future__ import annotations
@@ -255,24 +255,6 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
         corner_force[e, 3, 0] = d13 * w1x + d23 * w2x + h3 * qx
         corner_force[e, 3, 1] = d13 * w1y + d23 * w2y + h3 * qy
         corner_force[e, 3, 2] = d13 * w1z + d23 * w2z + h3 * qz
-
-
-@njit(parallel=True, cache=True)
-def gather_corner_forces(corner_force, node_corner_ptr, node_corner_index, node_force):
-    """node_force[n] = Σ of its corners' forces, in the fixed order of the CSR list."""
-    flat = corner_force.reshape(-1, 3)
-    for n in prange(node_force.shape[0]):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for k in range(node_corner_ptr[n], node_corner_ptr[n + 1]):
-            c = node_corner_index[k]
-            fx += flat[c, 0]
-            fy += flat[c, 1]
-            fz += flat[c, 2]
-        node_force[n, 0] = fx
-        node_force[n, 1] = fy
-        node_force[n, 2] = fz
 
 
 @njit(parallel=True, cache=True)

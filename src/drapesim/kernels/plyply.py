@@ -19,6 +19,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from drapesim.kernels.contact import coulomb_return_mapping
+
 _HASH_A = 73856093
 _HASH_B = 19349663
 _HASH_C = 83492791
@@ -370,22 +372,10 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         fd = -2.0 * damping_ratio * math.sqrt(k * m) * vn
         if fn + fd < 0.0:
             fd = -fn
-        ox = friction_force[s, 0]
-        oy = friction_force[s, 1]
-        oz = friction_force[s, 2]
-        on = ox * nx + oy * ny + oz * nz
-        fx = ox - on * nx - k * (vx - vn * nx) * dt
-        fy = oy - on * ny - k * (vy - vn * ny) * dt
-        fz = oz - on * nz - k * (vz - vn * nz) * dt
-        ft = math.sqrt(fx * fx + fy * fy + fz * fz)
-        limit = friction_coefficient * fn
-        if ft > limit:
-            friction_loss[s] += limit * (ft - limit) / k
-            scale = limit / ft
-            fx *= scale
-            fy *= scale
-            fz *= scale
-            ft = limit
+        fx, fy, fz, ft, loss = coulomb_return_mapping(
+            friction_force[s, 0], friction_force[s, 1], friction_force[s, 2], nx, ny, nz,
+            vx, vy, vz, k, dt, friction_coefficient, fn)
+        friction_loss[s] += loss
         friction_force[s, 0] = fx
         friction_force[s, 1] = fy
         friction_force[s, 2] = fz
