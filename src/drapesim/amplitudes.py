@@ -46,10 +46,6 @@ class GeometricRamp:
     rate_per_s: float
     start_level: float = 0.05
     stop_level: float = 0.8
-    rate_exponent: float = 0.0
-    """q: the relative rate may grow as (a/start_level)^q during the growth phase, for
-    motions whose internal energy grows faster than a² (forming: U ∝ a⁴ early, q = 1).
-    q = 0 is exponential growth."""
 
     @property
     def start_duration_s(self) -> float:
@@ -57,19 +53,11 @@ class GeometricRamp:
 
     @property
     def growth_duration_s(self) -> float:
-        r, q = self.rate_per_s, self.rate_exponent
-        ratio = self.stop_level / self.start_level
-        if q == 0.0:
-            return math.log(ratio) / r
-        return (1.0 - ratio ** (-q)) / (q * r)
-
-    @property
-    def stop_rate_per_s(self) -> float:
-        return self.rate_per_s * (self.stop_level / self.start_level) ** self.rate_exponent
+        return math.log(self.stop_level / self.start_level) / self.rate_per_s
 
     @property
     def stop_duration_s(self) -> float:
-        return 2.0 * math.log(1.0 / self.stop_level) / self.stop_rate_per_s
+        return 2.0 * math.log(1.0 / self.stop_level) / self.rate_per_s
 
     @property
     def duration_s(self) -> float:
@@ -89,26 +77,11 @@ class GeometricRamp:
             return float(((((c[5] * time_s + c[4]) * time_s + c[3]) * time_s) * time_s)
                          * time_s)
         t2 = t1 + self.growth_duration_s
-        q = self.rate_exponent
         if time_s < t2:
-            if q == 0.0:
-                return self.start_level * math.exp(r * (time_s - t1))
-            # ȧ = R·a·(a/a1)^q  ⇒  a = a1·(1 − q·R·(t − t1))^(−1/q)
-            return self.start_level * (1.0 - q * r * (time_s - t1)) ** (-1.0 / q)
-        r2 = self.stop_rate_per_s
+            return self.start_level * math.exp(r * (time_s - t1))
+        r2 = r
         tau = self.stop_duration_s
         u = min((time_s - t2) / tau, 1.0)
         # ln a = ln a2 + R2·τ·∫_0^u (1 − S(w)) dw; ∫_0^u S = u⁴(2.5 − 3u + u²)
         integral = u - u**4 * (2.5 - 3.0 * u + u * u)
         return self.stop_level * math.exp(r2 * tau * integral)
-
-    def time_at(self, level: float) -> float:
-        """Inverse: the time at which the amplitude reaches ``level`` (bisection)."""
-        lo, hi = 0.0, self.duration_s
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            if self(mid) < level:
-                lo = mid
-            else:
-                hi = mid
-        return hi

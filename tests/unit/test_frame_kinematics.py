@@ -36,3 +36,22 @@ def test_inverses_and_limits():
     # undeformed: F_norm = F/(2 cos 45°)·L_frame/L_fabric²
     assert fk.normalised_force_N_per_m(10.0, 0.0, L_FRAME, L_FABRIC) == pytest.approx(
         10.0 / np.sqrt(2) * L_FRAME / L_FABRIC**2 * 1000)
+
+
+def test_geometric_ramp_is_smooth_and_rate_bounded():
+    from drapesim.amplitudes import GeometricRamp, smooth_step
+
+    ramp = GeometricRamp(40.0)
+    t = np.linspace(0.0, ramp.duration_s, 40001)
+    a = np.array([ramp(x) for x in t])
+    v = np.gradient(a, t)
+    acc = np.gradient(v, t)
+    assert a[0] == 0.0 and a[-1] == pytest.approx(1.0, abs=1e-12)
+    assert np.all(np.diff(a) >= -1e-15)
+    # zero velocity and acceleration at both ends (within the finite differences)
+    assert abs(v[0]) < 1e-3 and abs(v[-1]) < 1e-3
+    assert abs(acc[2]) < 2.0 and abs(acc[-3]) < 2.0
+    # the relative rate never exceeds R once a has reached its start level
+    late = a >= ramp.start_level
+    assert (v[late] / a[late]).max() <= 40.0 * (1 + 1e-6)
+    assert smooth_step(0.5) == 0.5 and smooth_step(-1) == 0 and smooth_step(2) == 1
