@@ -100,6 +100,22 @@ class EnergySample:
         return 0.0 if scale == 0.0 else 100.0 * abs(self.input_J - total) / scale
 
 
+def energy_ratio_maxima(energies: list[EnergySample], after: np.ndarray) -> dict:
+    """Maxima over the samples selected by ``after`` (a mask, e.g. past the first 10 % of
+    the prescribed motion) of kinetic/internal and hourglass/internal (%) and of the
+    balance error (%)."""
+    kin = np.array([e.kinetic_J for e in energies])
+    internal = np.array([e.internal_J for e in energies])
+    hg = np.array([e.hourglass_J for e in energies])
+    balance = np.array([e.balance_error_percent for e in energies])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_ratio = np.where(internal > 0, kin / internal, np.inf)
+        h_ratio = np.where(internal > 0, hg / internal, np.inf)
+    return {"kinetic_to_internal_max_percent": 100.0 * float(k_ratio[after].max()),
+            "hourglass_to_internal_max_percent": 100.0 * float(h_ratio[after].max()),
+            "balance_error_percent": float(balance[after].max())}
+
+
 @dataclass
 class RunStats:
     steps: int = 0

@@ -99,6 +99,24 @@ def _project(node_x, master_elem_nodes, e, x, y, z):
 
 
 @njit(cache=True, inline="always")
+def _tangents(node_x, i0, i1, i2, i3, xi, eta):
+    """Tangents x_ξ, x_η of the bilinear patch through nodes i0..i3 at (ξ, η)."""
+    tux = 0.25 * ((1.0 - eta) * (node_x[i1, 0] - node_x[i0, 0])
+                  + (1.0 + eta) * (node_x[i2, 0] - node_x[i3, 0]))
+    tuy = 0.25 * ((1.0 - eta) * (node_x[i1, 1] - node_x[i0, 1])
+                  + (1.0 + eta) * (node_x[i2, 1] - node_x[i3, 1]))
+    tuz = 0.25 * ((1.0 - eta) * (node_x[i1, 2] - node_x[i0, 2])
+                  + (1.0 + eta) * (node_x[i2, 2] - node_x[i3, 2]))
+    twx = 0.25 * ((1.0 - xi) * (node_x[i3, 0] - node_x[i0, 0])
+                  + (1.0 + xi) * (node_x[i2, 0] - node_x[i1, 0]))
+    twy = 0.25 * ((1.0 - xi) * (node_x[i3, 1] - node_x[i0, 1])
+                  + (1.0 + xi) * (node_x[i2, 1] - node_x[i1, 1]))
+    twz = 0.25 * ((1.0 - xi) * (node_x[i3, 2] - node_x[i0, 2])
+                  + (1.0 + xi) * (node_x[i2, 2] - node_x[i1, 2]))
+    return tux, tuy, tuz, twx, twy, twz
+
+
+@njit(cache=True, inline="always")
 def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side):
     """Closest point of (sx, sy, sz) on element e's bilinear patch (Newton from ξ, η).
 
@@ -125,18 +143,7 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
                    + w3 * node_x[i3, 1])
         rz = sz - (w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2]
                    + w3 * node_x[i3, 2])
-        tux = 0.25 * ((1.0 - eta) * (node_x[i1, 0] - node_x[i0, 0])
-                      + (1.0 + eta) * (node_x[i2, 0] - node_x[i3, 0]))
-        tuy = 0.25 * ((1.0 - eta) * (node_x[i1, 1] - node_x[i0, 1])
-                      + (1.0 + eta) * (node_x[i2, 1] - node_x[i3, 1]))
-        tuz = 0.25 * ((1.0 - eta) * (node_x[i1, 2] - node_x[i0, 2])
-                      + (1.0 + eta) * (node_x[i2, 2] - node_x[i3, 2]))
-        twx = 0.25 * ((1.0 - xi) * (node_x[i3, 0] - node_x[i0, 0])
-                      + (1.0 + xi) * (node_x[i2, 0] - node_x[i1, 0]))
-        twy = 0.25 * ((1.0 - xi) * (node_x[i3, 1] - node_x[i0, 1])
-                      + (1.0 + xi) * (node_x[i2, 1] - node_x[i1, 1]))
-        twz = 0.25 * ((1.0 - xi) * (node_x[i3, 2] - node_x[i0, 2])
-                      + (1.0 + xi) * (node_x[i2, 2] - node_x[i1, 2]))
+        tux, tuy, tuz, twx, twy, twz = _tangents(node_x, i0, i1, i2, i3, xi, eta)
         r1 = rx * tux + ry * tuy + rz * tuz
         r2 = rx * twx + ry * twy + rz * twz
         a11 = tux * tux + tuy * tuy + tuz * tuz
@@ -154,18 +161,7 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
     w1 = 0.25 * (1.0 + xc) * (1.0 - ec)
     w2 = 0.25 * (1.0 + xc) * (1.0 + ec)
     w3 = 0.25 * (1.0 - xc) * (1.0 + ec)
-    tux = 0.25 * ((1.0 - ec) * (node_x[i1, 0] - node_x[i0, 0])
-                  + (1.0 + ec) * (node_x[i2, 0] - node_x[i3, 0]))
-    tuy = 0.25 * ((1.0 - ec) * (node_x[i1, 1] - node_x[i0, 1])
-                  + (1.0 + ec) * (node_x[i2, 1] - node_x[i3, 1]))
-    tuz = 0.25 * ((1.0 - ec) * (node_x[i1, 2] - node_x[i0, 2])
-                  + (1.0 + ec) * (node_x[i2, 2] - node_x[i3, 2]))
-    twx = 0.25 * ((1.0 - xc) * (node_x[i3, 0] - node_x[i0, 0])
-                  + (1.0 + xc) * (node_x[i2, 0] - node_x[i1, 0]))
-    twy = 0.25 * ((1.0 - xc) * (node_x[i3, 1] - node_x[i0, 1])
-                  + (1.0 + xc) * (node_x[i2, 1] - node_x[i1, 1]))
-    twz = 0.25 * ((1.0 - xc) * (node_x[i3, 2] - node_x[i0, 2])
-                  + (1.0 + xc) * (node_x[i2, 2] - node_x[i1, 2]))
+    tux, tuy, tuz, twx, twy, twz = _tangents(node_x, i0, i1, i2, i3, xc, ec)
     nx = tuy * twz - tuz * twy
     ny = tuz * twx - tux * twz
     nz = tux * twy - tuy * twx

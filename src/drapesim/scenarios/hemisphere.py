@@ -72,8 +72,24 @@ class PunchMotion:
         return hi
 
 
+class _ContactEnergies:
+    """Energy sums of a contact's per-node (or per-slave) state arrays [J]."""
+
+    penalty_energy: np.ndarray
+    friction_loss: np.ndarray
+    damping_loss: np.ndarray
+
+    def held_J(self) -> float:
+        """Elastic penalty/stick energy now plus friction and damping losses so far."""
+        return float(np.sum(self.penalty_energy) + np.sum(self.friction_loss)
+                     + np.sum(self.damping_loss))
+
+    def friction_J(self) -> float:
+        return float(np.sum(self.friction_loss))
+
+
 @dataclass
-class ToolContact:
+class ToolContact(_ContactEnergies):
     """One rigid tool in contact with every node, and its per-node contact state."""
 
     tool: object
@@ -111,16 +127,10 @@ class ToolContact:
                       self.tool_work, self.friction_loss, self.damping_loss,
                       self.penalty_energy)
 
-    def held_J(self) -> float:
-        return float(np.sum(self.penalty_energy) + np.sum(self.friction_loss)
-                     + np.sum(self.damping_loss))
-
-    def friction_J(self) -> float:
-        return float(np.sum(self.friction_loss))
 
 
 @dataclass
-class PlyPlyContact:
+class PlyPlyContact(_ContactEnergies):
     """Contact of one ply's nodes (slaves) with the other ply's surface (master). Each
     pair of neighbouring plies gets two, one each way (two-pass contact), so that
     neither ply's nodes can poke through the other's surface between its nodes."""
@@ -182,12 +192,6 @@ class PlyPlyContact:
         scatter_plyply(self.slave_nodes, self.pair, self.master_elem_nodes,
                        self.slave_force, self.master_force, s.node_ext_force)
 
-    def held_J(self) -> float:
-        return float(np.sum(self.penalty_energy) + np.sum(self.friction_loss)
-                     + np.sum(self.damping_loss))
-
-    def friction_J(self) -> float:
-        return float(np.sum(self.friction_loss))
 
 
 @dataclass
@@ -442,7 +446,7 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
     from drapesim.io.results import prepare_out_dir, save_figure, write_json
     from drapesim.io.vtk import write_pvd
     from drapesim.post.maps import history_plot
-    from drapesim.solver import ExplicitSolver, HeldNodes
+    from drapesim.solver import ExplicitSolver, HeldNodes, energy_ratio_maxima
 
     wall0 = time.perf_counter()
     su = build(config, fabric)
@@ -467,10 +471,6 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
     kin = np.array([e.kinetic_J for e in energies])
     internal = np.array([e.internal_J for e in energies])
     hg = np.array([e.hourglass_J for e in energies])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_ratio = np.where(internal > 0, kin / internal, np.inf)
-        h_ratio = np.where(internal > 0, hg / internal, np.inf)
-    balance = np.array([e.balance_error_percent for e in energies])
     save_figure(history_plot(punch, {"punch force": np.array([r[2] for r in rows]),
                                      "blank-holder force": np.array([r[3] for r in rows])},
                              xlabel="punch displacement [mm]", ylabel="force [N]",
@@ -497,9 +497,7 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
         "added_mass_percent": m.added_mass_percent,
         "material": fabric.name,
         "energy": {
-            "kinetic_to_internal_max_percent": 100.0 * float(k_ratio[after].max()),
-            "hourglass_to_internal_max_percent": 100.0 * float(h_ratio[after].max()),
-            "balance_error_percent": float(balance[after].max()),
+            **energy_ratio_maxima(energies, after),
             "friction_dissipation_J": su.stage.friction_dissipation_J(),
             "input_J": energies[-1].input_J,
         },

@@ -293,7 +293,7 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
     from drapesim.io.results import prepare_out_dir, save_figure, write_json, write_text
     from drapesim.io.vtk import membrane_fields, write_vtu
     from drapesim.post.plots import plot_energies, plot_picture_frame
-    from drapesim.solver import ExplicitSolver
+    from drapesim.solver import ExplicitSolver, energy_ratio_maxima
 
     wall0 = time.perf_counter()
     su = setup(fabric, direction, element_size_mm=element_size_mm,
@@ -315,13 +315,10 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
     rmse = 100.0 * float(np.sqrt(np.mean((fn - law) ** 2))) / peak
     e = stats.energies
     after = _after_travel(d)
+    ratios = energy_ratio_maxima(e, after)
     kin = np.array([x.kinetic_J for x in e])
     internal = np.array([x.internal_J for x in e])
     hg = np.array([x.hourglass_J for x in e])
-    balance = np.array([x.balance_error_percent for x in e])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_ratio = np.where(internal > 0, kin / internal, np.inf)
-        h_ratio = np.where(internal > 0, hg / internal, np.inf)
     lines = ["displacement_mm,force_N,shear_rad,fnorm_N_per_m"] + [
         f"{r.displacement_mm:.6g},{r.force_N:.6g},{r.shear_rad:.6g},{r.fnorm_N_per_m:.6g}"
         for r in records]
@@ -349,9 +346,9 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
         "threads": numba.get_num_threads(),
         "rmse_percent": rmse,
         "max_shear_rad": float(g[np.argmax(np.abs(g))]),
-        "energy_balance_error_percent": float(balance[after].max()),
-        "kinetic_to_internal_max_percent": 100.0 * float(k_ratio[after].max()),
-        "hourglass_to_internal_max_percent": 100.0 * float(h_ratio[after].max()),
+        "energy_balance_error_percent": ratios["balance_error_percent"],
+        "kinetic_to_internal_max_percent": ratios["kinetic_to_internal_max_percent"],
+        "hourglass_to_internal_max_percent": ratios["hourglass_to_internal_max_percent"],
         "square_shear_std_deg_max": float(std_interior[after].max()),
         "time_step_s": su.model.time_step_s,
         "duration_s": su.control.duration_s,
