@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drapesim.kernels.contact import rigid_contact
-from drapesim.kernels.plyply import element_neighbours, plyply_contact
+from drapesim.kernels.plyply import element_neighbours, plyply_contact, scatter_plyply
 from drapesim.tools import HoledPlaten
 
 DT = 1e-7
@@ -69,14 +69,15 @@ def _pair(x, side=1.0, mu=0.0, v=None):
     nb = element_neighbours(elem)
     n = len(x)
     out = dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
-               mf=np.zeros((1, 4, 3)), loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
+               ce=np.zeros((1, 4), dtype=np.int64), mf=np.zeros((1, 4, 4, 3)),
+               loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
     plyply_contact(np.array([4]), out["pair"], elem, nb, np.asarray(x, float),
                    np.zeros((n, 3)) if v is None else v, np.full(n, MASS), side, 0.4e-3,
-                   0.1, 0.0, mu, DT, out["ff"], out["fn"], out["sf"], out["mf"],
+                   0.1, 0.0, mu, DT, out["ff"], out["fn"], out["sf"], out["ce"], out["mf"],
                    out["loss"], out["damp"], out["pen"])
     f = np.zeros((n, 3))
     f[4] = out["sf"][0]
-    f[:4] = out["mf"][0]
+    scatter_plyply(np.array([4]), elem, out["sf"] * 0.0, out["ce"], out["mf"], f)
     return out["pen"][0], f
 
 
@@ -108,6 +109,74 @@ def test_element_neighbours_of_a_grid():
     elems = np.array([[nid(i, j), nid(i + 1, j), nid(i + 1, j + 1), nid(i, j + 1)]
                       for j in range(2) for i in range(2)])
     nb = element_neighbours(elems)
-    # element 0 (lower left): ξ+ → 1, ξ− none, η+ → 2, η− none
-    np.testing.assert_array_equal(nb[0], [1, -1, 2, -1])
-    np.testing.assert_array_equal(nb[3], [-1, 2, -1, 1])
+    # element 0 (lower left): ξ+ → 1, ξ− none, η+ → 2, η− none; diagonally across its
+    # corner node 2 (upper right) → 3
+    np.testing.assert_array_equal(nb[0], [1, -1, 2, -1, -1, -1, 3, -1])
+    np.testing.assert_array_equal(nb[3], [-1, 2, -1, 1, 0, -1, -1, -1])
+
+
+def _grid_pair(x, slave_index, side=1.0):
+    """Penalty energy and nodal forces of one slave against a 2×2-element master grid
+    (nodes 0–8, row by row), starting from element 0."""
+    nid = lambda i, j: j * 3 + i  # noqa: E731
+    elem = np.array([[nid(i, j), nid(i + 1, j), nid(i + 1, j + 1), nid(i, j + 1)]
+                     for j in range(2) for i in range(2)])
+    nb = element_neighbours(elem)
+    n = len(x)
+    out = dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
+               ce=np.zeros((1, 4), dtype=np.int64), mf=np.zeros((1, 4, 4, 3)),
+               loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
+    plyply_contact(np.array([slave_index]), out["pair"], elem, nb, np.asarray(x, float),
+                   np.zeros((n, 3)), np.full(n, MASS), side, 0.4e-3, 0.1, 0.0, 0.0, DT,
+                   out["ff"], out["fn"], out["sf"], out["ce"], out["mf"], out["loss"],
+                   out["damp"], out["pen"])
+    f = np.zeros((n, 3))
+    scatter_plyply(np.array([slave_index]), elem, out["sf"], out["ce"], out["mf"], f)
+    return out["pen"][0], f
+
+
+def _valley(slave_xy, height_mm=0.36):
+    """A 2×2 master grid of 5 mm elements folded into a valley along x = 5 mm (outer
+    nodes 0.5 mm above the fold line) and a slave ``height_mm`` above the master surface
+    below it (contact distance 0.4 mm: it penetrates by a few hundredths of a mm, as in
+    a forming run)."""
+    x = np.array([[5.0 * i, 5.0 * j, 0.5 * abs(i - 1)] for j in range(3) for i in range(3)])
+    sx, sy = slave_xy
+    x = np.vstack([x, [sx, sy, 0.1 * abs(sx - 5.0) + height_mm]]) * 1e-3
+    return x
+
+
+@pytest.mark.parametrize("slave_xy", [(4.9, 2.0), (5.1, 4.9), (4.2, 5.8)])
+def test_plyply_force_is_gradient_in_a_valley(slave_xy):
+    # near the fold the slave penetrates both faces: both push, and the forces on all
+    # nodes are still the exact gradient of the summed penalty energy
+    x = _valley(slave_xy)
+    energy, force = _grid_pair(x, 9)
+    assert energy > 0
+    h = 1e-10
+    grad = np.zeros_like(x)
+    for a in range(len(x)):
+        for k in range(3):
+            xp = x.copy()
+            xm = x.copy()
+            xp[a, k] += h
+            xm[a, k] -= h
+            grad[a, k] = (_grid_pair(xp, 9)[0] - _grid_pair(xm, 9)[0]) / (2 * h)
+    np.testing.assert_allclose(force, -grad, rtol=1e-5, atol=1e-5 * np.abs(grad).max())
+    np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
+
+
+def test_plyply_energy_is_continuous_across_the_fold():
+    # sliding the slave diagonally over the fold and the centre node, where the nearest
+    # element and the set of elements acting change, the penalty energy has no jump:
+    # its largest change between neighbouring samples shrinks with the sample spacing
+    # (a jump would not)
+    def largest_step(samples):
+        path = np.linspace(3.0, 7.0, samples)
+        energies = np.array([_grid_pair(_valley((t, t)), 9)[0] for t in path])
+        assert energies.min() > 0
+        return np.abs(np.diff(energies)).max() / energies.max()
+
+    coarse, fine = largest_step(401), largest_step(3201)
+    assert fine < 0.2 * coarse
+    assert fine < 0.01

@@ -117,13 +117,40 @@ def _tangents(node_x, i0, i1, i2, i3, xi, eta):
 
 
 @njit(cache=True, inline="always")
-def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side):
-    """Closest point of (sx, sy, sz) on element e's bilinear patch (Newton from ξ, η).
+def _closest_on_segment(node_x, ia, ib, sx, sy, sz):
+    """Closest point of (sx, sy, sz) on the straight edge from node ia to node ib:
+    returns the parameter t ∈ [0, 1] (point = (1 − t)·x_a + t·x_b) and the squared
+    distance."""
+    ex = node_x[ib, 0] - node_x[ia, 0]
+    ey = node_x[ib, 1] - node_x[ia, 1]
+    ez = node_x[ib, 2] - node_x[ia, 2]
+    ee = ex * ex + ey * ey + ez * ez
+    t = 0.0
+    if ee > 0.0:
+        t = ((sx - node_x[ia, 0]) * ex + (sy - node_x[ia, 1]) * ey
+             + (sz - node_x[ia, 2]) * ez) / ee
+        t = min(max(t, 0.0), 1.0)
+    rx = sx - node_x[ia, 0] - t * ex
+    ry = sy - node_x[ia, 1] - t * ey
+    rz = sz - node_x[ia, 2] - t * ez
+    return t, rx * rx + ry * ry + rz * rz
 
-    Returns (ξ, η) unclamped after the iterations, the bilinear weights at the clamped
-    point, the unit normal towards the slave's side and the signed distance: along the
-    patch normal inside the element; beyond its edge on the slave's side, the distance
-    to the edge point along the direction to it.
+
+NEWTON_ITERATIONS = 12
+NEWTON_TOLERANCE = 1e-12
+
+
+@njit(cache=True, inline="always")
+def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side):
+    """Closest point of (sx, sy, sz) on element e's bilinear patch (Newton from ξ, η,
+    iterated to convergence, so that the distance is a true distance function and the
+    contact force its exact gradient).
+
+    Returns (ξ, η) unconstrained after the iterations, the bilinear weights at the
+    closest point of the patch, the unit normal towards the slave's side and the signed
+    distance: along the patch normal when the node lies over the element; beyond its
+    boundary on the slave's side, the distance to the closest point of the boundary
+    edges (straight segments: exact) along the direction to it.
     """
     i0 = master_elem_nodes[e, 0]
     i1 = master_elem_nodes[e, 1]
@@ -132,7 +159,7 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
     hx = 0.25 * (node_x[i0, 0] - node_x[i1, 0] + node_x[i2, 0] - node_x[i3, 0])
     hy = 0.25 * (node_x[i0, 1] - node_x[i1, 1] + node_x[i2, 1] - node_x[i3, 1])
     hz = 0.25 * (node_x[i0, 2] - node_x[i1, 2] + node_x[i2, 2] - node_x[i3, 2])
-    for _ in range(3):
+    for _ in range(NEWTON_ITERATIONS):
         w0 = 0.25 * (1.0 - xi) * (1.0 - eta)
         w1 = 0.25 * (1.0 + xi) * (1.0 - eta)
         w2 = 0.25 * (1.0 + xi) * (1.0 + eta)
@@ -152,11 +179,30 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
         det = a11 * a22 - a12 * a12
         if det <= 0.0:
             break
-        xi += (r1 * a22 - r2 * a12) / det
-        eta += (r2 * a11 - r1 * a12) / det
+        dxi = (r1 * a22 - r2 * a12) / det
+        deta = (r2 * a11 - r1 * a12) / det
+        xi += dxi
+        eta += deta
+        if abs(dxi) + abs(deta) < NEWTON_TOLERANCE:
+            break
     outside = abs(xi) > 1.0 or abs(eta) > 1.0
     xc = min(max(xi, -1.0), 1.0)
     ec = min(max(eta, -1.0), 1.0)
+    if outside:
+        # closest point on the nearer of the (one or two) edges the node lies beyond
+        best2 = math.inf
+        if abs(xi) > 1.0:
+            ia, ib = (i1, i2) if xi > 0.0 else (i0, i3)
+            t, r2 = _closest_on_segment(node_x, ia, ib, sx, sy, sz)
+            best2 = r2
+            xc = 1.0 if xi > 0.0 else -1.0
+            ec = 2.0 * t - 1.0
+        if abs(eta) > 1.0:
+            ia, ib = (i3, i2) if eta > 0.0 else (i0, i1)
+            t, r2 = _closest_on_segment(node_x, ia, ib, sx, sy, sz)
+            if r2 < best2:
+                xc = 2.0 * t - 1.0
+                ec = 1.0 if eta > 0.0 else -1.0
     w0 = 0.25 * (1.0 - xc) * (1.0 - ec)
     w1 = 0.25 * (1.0 + xc) * (1.0 - ec)
     w2 = 0.25 * (1.0 + xc) * (1.0 + ec)
@@ -211,13 +257,17 @@ def build_hash(centroids, cell_size, cell_start, cell_items, scratch):
 
 @njit(parallel=True, cache=True)
 def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, search_radius,
-                cell_start, cell_items, out_pair):
+                cell_start, cell_items, side, contact_distance, out_pair):
     """Master element of each slave node: among the elements with a centroid within
-    ``search_radius`` (27 neighbouring cells), the one the node projects into with the
-    smallest normal distance; −1 where there is none. Ties go to the lower index."""
+    ``search_radius`` (27 neighbouring cells) that the node projects into or near (within
+    EDGE_REACH, so that a node beyond the master's boundary is paired well before it can
+    touch: pairing must never start a contact with a penetration), the one whose
+    distance to the node (as in the contact kernel, on the slaves' ``side``) is closest
+    to ``contact_distance`` (m, the distance of mid-surfaces in contact); −1 where there
+    is none. Ties go to the lower index."""
     table = cell_start.shape[0] - 1
     r2max = search_radius * search_radius
-    lim = 1.0 + PROJECTION_TOLERANCE
+    reach = EDGE_REACH
     for s in prange(slave_nodes.shape[0]):
         n = slave_nodes[s]
         x = node_x[n, 0]
@@ -240,10 +290,14 @@ def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, se
                             continue
                         xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e,
                                                           x, y, z)
-                        if abs(xi) > lim or abs(eta) > lim or (nx == 0.0 and ny == 0.0
-                                                                 and nz == 0.0):
+                        if abs(xi) > reach or abs(eta) > reach or (nx == 0.0 and ny == 0.0
+                                                                     and nz == 0.0):
                             continue
-                        ag = abs(g)
+                        xi, eta, w0, w1, w2, w3, nx, ny, nz, d = _closest_on_element(
+                            node_x, master_elem_nodes, e, x, y, z, xi, eta, side)
+                        if d < 0.0 and (abs(xi) > 1.0 or abs(eta) > 1.0):
+                            continue  # behind the plane beyond the edge: not this one
+                        ag = abs(d - contact_distance)
                         if ag < best_g or (ag == best_g and e < best):
                             best_g = ag
                             best = e
@@ -251,40 +305,98 @@ def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, se
 
 
 def element_neighbours(elem_nodes: np.ndarray) -> np.ndarray:
-    """[E, 4] elements across the edges ξ = +1 (nodes 1–2), ξ = −1 (3–0), η = +1 (2–3),
-    η = −1 (0–1); −1 where the edge is on the boundary."""
+    """[E, 8] neighbouring elements: columns 0–3 across the edges ξ = +1 (nodes 1–2),
+    ξ = −1 (3–0), η = +1 (2–3), η = −1 (0–1); columns 4–7 the element diagonally across
+    corner node 0, 1, 2, 3 (sharing only that node); −1 where there is none (boundary;
+    at an irregular node of more than four elements, the first diagonal one found)."""
     edges = ((1, 2), (3, 0), (2, 3), (0, 1))
     owner: dict[tuple[int, int], list[int]] = {}
+    by_node: dict[int, list[int]] = {}
     for e, nodes in enumerate(elem_nodes.tolist()):
         for a, b in edges:
             owner.setdefault((min(nodes[a], nodes[b]), max(nodes[a], nodes[b])), []).append(e)
-    out = np.full((elem_nodes.shape[0], 4), -1, dtype=np.int64)
+        for node in nodes:
+            by_node.setdefault(node, []).append(e)
+    out = np.full((elem_nodes.shape[0], 8), -1, dtype=np.int64)
     for e, nodes in enumerate(elem_nodes.tolist()):
         for k, (a, b) in enumerate(edges):
             for other in owner[(min(nodes[a], nodes[b]), max(nodes[a], nodes[b]))]:
                 if other != e:
                     out[e, k] = other
+        for k, node in enumerate(nodes):
+            for other in by_node[node]:
+                if other != e and other not in out[e, :4]:
+                    out[e, 4 + k] = other
+                    break
     return out
+
+
+@njit(cache=True, inline="always")
+def _candidate(master_neighbours, e, k, xi, eta):
+    """Slot k of the candidate set around element e for a node at (ξ, η) of e: 0 is e,
+    1 the element across the edge the node is nearer in ξ (when |ξ| > ½), 2 in η
+    (|η| > ½), 3 the diagonal one at that corner (both); −1 where none."""
+    if k == 0:
+        return e
+    if k == 1:
+        if abs(xi) <= 0.5:
+            return -1
+        return master_neighbours[e, 0] if xi > 0.0 else master_neighbours[e, 1]
+    if k == 2:
+        if abs(eta) <= 0.5:
+            return -1
+        return master_neighbours[e, 2] if eta > 0.0 else master_neighbours[e, 3]
+    if abs(xi) <= 0.5 or abs(eta) <= 0.5:
+        return -1
+    if xi > 0.0:
+        return master_neighbours[e, 6] if eta > 0.0 else master_neighbours[e, 5]
+    return master_neighbours[e, 7] if eta > 0.0 else master_neighbours[e, 4]
+
+
+@njit(cache=True, inline="always")
+def _add_reaction(master_force, s, j, w0, w1, w2, w3, fx, fy, fz):
+    """Spread the reaction −f of a force f on slave s over the nodes of its candidate
+    element j with the bilinear weights of the contact point."""
+    for a in range(4):
+        w = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
+        master_force[s, j, a, 0] -= w * fx
+        master_force[s, j, a, 1] -= w * fy
+        master_force[s, j, a, 2] -= w * fz
 
 
 @njit(parallel=True, cache=True)
 def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node_x, node_v,
                    node_mass, side, offset, penalty_alpha, damping_ratio,
                    friction_coefficient, dt,
-                   friction_force, normal_force, slave_force, master_force,
+                   friction_force, normal_force, slave_force, contact_elems, master_force,
                    friction_loss, damping_loss, penalty_energy):
-    """Per-slave contact forces: slave_force [s, 3] on the slave node, master_force
-    [s, 4, 3] on the master element's nodes (N). ``side`` = +1 when the slaves lie on the
-    side the master's normal (counter-clockwise nodes) points to, −1 otherwise.
-    ``master_neighbours`` [E, 4]: the elements across the edges ξ = +1, ξ = −1, η = +1,
-    η = −1 (−1: none); a node that slides off its element walks to the neighbour and
-    ``pair`` [s] is updated. State: friction_force [s, 3]. Accumulated: friction_loss,
+    """Per-slave contact forces against the master surface (N).
+
+    The slave's paired element e and, near its edges and corners, the elements across
+    them (``_candidate``) each act on the slave with their own penalty ½·k·p², p the
+    penetration of the contact distance ``offset`` (m) by the node's true distance to
+    that element's bilinear patch (to its closest boundary point beyond its edges). The
+    sum is continuous with a continuous gradient: in a valley between elements the force
+    turns smoothly instead of flipping from one face normal to the other (which makes the
+    node chatter and the time integration gain energy), and an element entering the set
+    at |ξ| = ½ is still far from the node. Friction (one stick force per slave, on the
+    Coulomb cone of the summed normal force) and its reaction act through the element
+    penetrated most.
+
+    Outputs: slave_force [s, 3]; contact_elems [s, 4] (the candidate elements, −1 none)
+    and master_force [s, 4, 4, 3] the reactions on their nodes; normal_force [s] (N).
+    ``side`` = +1 when the slaves lie on the side the master's normal (counter-clockwise
+    nodes) points to, −1 otherwise. ``master_neighbours`` [E, 8] from element_neighbours;
+    a node that slides off its element walks to the neighbour and ``pair`` [s] follows
+    the nearest element. State: friction_force [s, 3]. Accumulated: friction_loss,
     damping_loss [s] (J); penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
         e = pair[s]
-        for a in range(4):
-            for k in range(3):
-                master_force[s, a, k] = 0.0
+        for j in range(4):
+            contact_elems[s, j] = -1
+            for a in range(4):
+                for k in range(3):
+                    master_force[s, j, a, k] = 0.0
         for k in range(3):
             slave_force[s, k] = 0.0
         normal_force[s] = 0.0
@@ -295,10 +407,6 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
             friction_force[s, 2] = 0.0
             continue
         n = slave_nodes[s]
-        i0 = master_elem_nodes[e, 0]
-        i1 = master_elem_nodes[e, 1]
-        i2 = master_elem_nodes[e, 2]
-        i3 = master_elem_nodes[e, 3]
         lim = 1.0 + PROJECTION_TOLERANCE
         sx = node_x[n, 0]
         sy = node_x[n, 1]
@@ -316,90 +424,119 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
                 break
             e = nb
             xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, sx, sy, sz)
+        pair[s] = e
         if abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH or (nx == 0.0 and ny == 0.0
                                                               and nz == 0.0):
-            pair[s] = e
             friction_force[s, 0] = 0.0
             friction_force[s, 1] = 0.0
             friction_force[s, 2] = 0.0
             continue
-        # the contact surface is the element and its edge neighbours: take the one the
-        # node penetrates most (at a valley between two elements the node may lie
-        # inside one's range while it has already crossed the other)
-        xi, eta, w0, w1, w2, w3, nx, ny, nz, d = _closest_on_element(
-            node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
-        best = e
-        if abs(xi) > 0.5 or abs(eta) > 0.5:
-            for k in range(4):
-                c = master_neighbours[e, k]
-                if c < 0:
-                    continue
-                cxi, ceta, cw0, cw1, cw2, cw3, cnx, cny, cnz, cd = _closest_on_element(
-                    node_x, master_elem_nodes, c, sx, sy, sz, 0.0, 0.0, side)
-                if abs(cxi) <= lim and abs(ceta) <= lim and cd < d:
-                    best = c
-                    xi, eta, w0, w1, w2, w3, nx, ny, nz, d = (cxi, ceta, cw0, cw1, cw2,
-                                                              cw3, cnx, cny, cnz, cd)
-        e = best
-        pair[s] = e
-        i0 = master_elem_nodes[e, 0]
-        i1 = master_elem_nodes[e, 1]
-        i2 = master_elem_nodes[e, 2]
-        i3 = master_elem_nodes[e, 3]
-        g = d - offset
-        if g >= 0.0:
-            friction_force[s, 0] = 0.0
-            friction_force[s, 1] = 0.0
-            friction_force[s, 2] = 0.0
-            continue
-        # a constant stiffness per slave (half its mass: the pair's effective mass when
-        # it faces a node of equal mass): a stiffness that changed as the node slid
-        # would not be conservative
+        # constant stiffness per slave (half its mass: the pair's effective mass when it
+        # faces a node of equal mass): a stiffness that changed as the node slid would
+        # not be conservative
         m = 0.5 * node_mass[n]
-        k = penalty_alpha * m / (dt * dt)
-        vx = node_v[n, 0] - (w0 * node_v[i0, 0] + w1 * node_v[i1, 0] + w2 * node_v[i2, 0]
-                             + w3 * node_v[i3, 0])
-        vy = node_v[n, 1] - (w0 * node_v[i0, 1] + w1 * node_v[i1, 1] + w2 * node_v[i2, 1]
-                             + w3 * node_v[i3, 1])
-        vz = node_v[n, 2] - (w0 * node_v[i0, 2] + w1 * node_v[i1, 2] + w2 * node_v[i2, 2]
-                             + w3 * node_v[i3, 2])
-        vn = vx * nx + vy * ny + vz * nz
-        fn = -k * g
-        fd = -2.0 * damping_ratio * math.sqrt(k * m) * vn
-        if fn + fd < 0.0:
-            fd = -fn
+        kp = penalty_alpha * m / (dt * dt)
+        cdamp = 2.0 * damping_ratio * math.sqrt(kp * m)
+        xi_e = xi
+        eta_e = eta
+        e0 = e
+        nearest = math.inf
+        fn_sum = 0.0
+        energy = 0.0
+        dom = -1
+        dom_p = 0.0
+        dw0 = dw1 = dw2 = dw3 = 0.0
+        dnx = dny = dnz = 0.0
+        for j in range(4):
+            c = _candidate(master_neighbours, e0, j, xi_e, eta_e)
+            if c < 0:
+                continue
+            if j == 0:
+                sxi = xi_e
+                seta = eta_e
+            else:
+                sxi, seta, pnx, pny, pnz, pg = _project(node_x, master_elem_nodes, c,
+                                                        sx, sy, sz)
+                if pnx == 0.0 and pny == 0.0 and pnz == 0.0:
+                    continue
+            cxi, ceta, w0, w1, w2, w3, cnx, cny, cnz, d = _closest_on_element(
+                node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
+            if d < 0.0 and (abs(cxi) > 1.0 or abs(ceta) > 1.0):
+                # beyond this element's edge and behind its plane: at a ridge that plane
+                # rises above the neighbour; it would see a penetration out of nothing
+                continue
+            if d < nearest:
+                nearest = d
+                pair[s] = c
+            p = offset - d
+            if p <= 0.0:
+                continue
+            i0 = master_elem_nodes[c, 0]
+            i1 = master_elem_nodes[c, 1]
+            i2 = master_elem_nodes[c, 2]
+            i3 = master_elem_nodes[c, 3]
+            vn = ((node_v[n, 0] - (w0 * node_v[i0, 0] + w1 * node_v[i1, 0]
+                                   + w2 * node_v[i2, 0] + w3 * node_v[i3, 0])) * cnx
+                  + (node_v[n, 1] - (w0 * node_v[i0, 1] + w1 * node_v[i1, 1]
+                                     + w2 * node_v[i2, 1] + w3 * node_v[i3, 1])) * cny
+                  + (node_v[n, 2] - (w0 * node_v[i0, 2] + w1 * node_v[i1, 2]
+                                     + w2 * node_v[i2, 2] + w3 * node_v[i3, 2])) * cnz)
+            fn = kp * p
+            fd = -cdamp * vn
+            if fn + fd < 0.0:  # damping may not pull the surfaces together
+                fd = -fn
+            damping_loss[s] += -fd * vn * dt
+            fn_sum += fn
+            energy += 0.5 * fn * p
+            f = fn + fd
+            contact_elems[s, j] = c
+            slave_force[s, 0] += f * cnx
+            slave_force[s, 1] += f * cny
+            slave_force[s, 2] += f * cnz
+            _add_reaction(master_force, s, j, w0, w1, w2, w3, f * cnx, f * cny, f * cnz)
+            if p > dom_p:
+                dom_p = p
+                dom = j
+                dw0 = w0
+                dw1 = w1
+                dw2 = w2
+                dw3 = w3
+                dnx = cnx
+                dny = cny
+                dnz = cnz
+        normal_force[s] = fn_sum
+        if dom < 0:
+            friction_force[s, 0] = 0.0
+            friction_force[s, 1] = 0.0
+            friction_force[s, 2] = 0.0
+            continue
+        c = contact_elems[s, dom]
+        i0 = master_elem_nodes[c, 0]
+        i1 = master_elem_nodes[c, 1]
+        i2 = master_elem_nodes[c, 2]
+        i3 = master_elem_nodes[c, 3]
+        vx = node_v[n, 0] - (dw0 * node_v[i0, 0] + dw1 * node_v[i1, 0]
+                             + dw2 * node_v[i2, 0] + dw3 * node_v[i3, 0])
+        vy = node_v[n, 1] - (dw0 * node_v[i0, 1] + dw1 * node_v[i1, 1]
+                             + dw2 * node_v[i2, 1] + dw3 * node_v[i3, 1])
+        vz = node_v[n, 2] - (dw0 * node_v[i0, 2] + dw1 * node_v[i1, 2]
+                             + dw2 * node_v[i2, 2] + dw3 * node_v[i3, 2])
         fx, fy, fz, ft, loss = coulomb_return_mapping(
-            friction_force[s, 0], friction_force[s, 1], friction_force[s, 2], nx, ny, nz,
-            vx, vy, vz, k, dt, friction_coefficient, fn)
+            friction_force[s, 0], friction_force[s, 1], friction_force[s, 2], dnx, dny, dnz,
+            vx, vy, vz, kp, dt, friction_coefficient, fn_sum)
         friction_loss[s] += loss
         friction_force[s, 0] = fx
         friction_force[s, 1] = fy
         friction_force[s, 2] = fz
-        normal_force[s] = fn
-        penalty_energy[s] = 0.5 * (fn * fn + ft * ft) / k
-        damping_loss[s] += -fd * vn * dt
-        tx = (fn + fd) * nx + fx
-        ty = (fn + fd) * ny + fy
-        tz = (fn + fd) * nz + fz
-        slave_force[s, 0] = tx
-        slave_force[s, 1] = ty
-        slave_force[s, 2] = tz
-        master_force[s, 0, 0] = -w0 * tx
-        master_force[s, 0, 1] = -w0 * ty
-        master_force[s, 0, 2] = -w0 * tz
-        master_force[s, 1, 0] = -w1 * tx
-        master_force[s, 1, 1] = -w1 * ty
-        master_force[s, 1, 2] = -w1 * tz
-        master_force[s, 2, 0] = -w2 * tx
-        master_force[s, 2, 1] = -w2 * ty
-        master_force[s, 2, 2] = -w2 * tz
-        master_force[s, 3, 0] = -w3 * tx
-        master_force[s, 3, 1] = -w3 * ty
-        master_force[s, 3, 2] = -w3 * tz
+        penalty_energy[s] = energy + 0.5 * ft * ft / kp
+        slave_force[s, 0] += fx
+        slave_force[s, 1] += fy
+        slave_force[s, 2] += fz
+        _add_reaction(master_force, s, dom, dw0, dw1, dw2, dw3, fx, fy, fz)
 
 
 @njit(cache=True)
-def scatter_plyply(slave_nodes, pair, master_elem_nodes, slave_force, master_force,
+def scatter_plyply(slave_nodes, master_elem_nodes, slave_force, contact_elems, master_force,
                    node_ext_force):
     """Add the slave forces and the master reactions to ``node_ext_force``.
 
@@ -407,15 +544,16 @@ def scatter_plyply(slave_nodes, pair, master_elem_nodes, slave_force, master_for
     order is race-free and independent of the thread count (it costs about a tenth of
     the contact kernel)."""
     for s in range(slave_nodes.shape[0]):
-        e = pair[s]
-        if e < 0:
-            continue
         n = slave_nodes[s]
         node_ext_force[n, 0] += slave_force[s, 0]
         node_ext_force[n, 1] += slave_force[s, 1]
         node_ext_force[n, 2] += slave_force[s, 2]
-        for a in range(4):
-            m = master_elem_nodes[e, a]
-            node_ext_force[m, 0] += master_force[s, a, 0]
-            node_ext_force[m, 1] += master_force[s, a, 1]
-            node_ext_force[m, 2] += master_force[s, a, 2]
+        for j in range(4):
+            e = contact_elems[s, j]
+            if e < 0:
+                continue
+            for a in range(4):
+                m = master_elem_nodes[e, a]
+                node_ext_force[m, 0] += master_force[s, j, a, 0]
+                node_ext_force[m, 1] += master_force[s, j, a, 1]
+                node_ext_force[m, 2] += master_force[s, j, a, 2]

@@ -142,6 +142,8 @@ class PlyPlyContact(_ContactEnergies):
     node_count: int
     side: float = 1.0
     """+1: slaves lie on the side the master's normal points to (the ply above)."""
+    contact_distance_m: float = 0.0
+    """Distance of the two mid-surfaces in contact (the ply thickness) [m]."""
     search_interval: int = 500
     """Steps between global pairings; in between, nodes walk to neighbouring elements."""
 
@@ -152,7 +154,8 @@ class PlyPlyContact(_ContactEnergies):
         self.friction_force = np.zeros((ns, 3))
         self.normal_force = np.zeros(ns)
         self.slave_force = np.zeros((ns, 3))
-        self.master_force = np.zeros((ns, 4, 3))
+        self.contact_elems = np.full((ns, 4), -1, dtype=np.int64)
+        self.master_force = np.zeros((ns, 4, 4, 3))
         self.friction_loss = np.zeros(ns)
         self.damping_loss = np.zeros(ns)
         self.penalty_energy = np.zeros(ns)
@@ -173,7 +176,7 @@ class PlyPlyContact(_ContactEnergies):
                    self.scratch)
         pair_slaves(self.slave_nodes, node_x, self.master_elem_nodes, self.centroids,
                     self.cell_size, self.cell_size, self.cell_start, self.cell_items,
-                    self.pair)
+                    self.side, self.contact_distance_m, self.pair)
         # a slave that changes element keeps its stick force (same surface)
         self.friction_force[self.pair < 0] = 0.0
         self._steps_since = 0
@@ -187,10 +190,10 @@ class PlyPlyContact(_ContactEnergies):
                        s.node_x, s.node_v, m.node_mass, self.side, offset, alpha,
                        damping, self.friction,
                        solver.dt, self.friction_force, self.normal_force, self.slave_force,
-                       self.master_force, self.friction_loss, self.damping_loss,
-                       self.penalty_energy)
-        scatter_plyply(self.slave_nodes, self.pair, self.master_elem_nodes,
-                       self.slave_force, self.master_force, s.node_ext_force)
+                       self.contact_elems, self.master_force, self.friction_loss,
+                       self.damping_loss, self.penalty_energy)
+        scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.slave_force,
+                       self.contact_elems, self.master_force, s.node_ext_force)
 
 
 
@@ -326,7 +329,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 master_elem_nodes=np.ascontiguousarray(
                     model.elem_nodes[e_off[master]:e_off[master + 1]]),
                 friction=config.process.friction_fabric_fabric, element_size_m=h,
-                node_count=n, side=side))
+                node_count=n, side=side, contact_distance_m=t))
     return FormingSetup(config, fabric, model, stage, motion,
                         [(int(a), int(b)) for a, b in zip(e_off[:-1], e_off[1:], strict=True)],
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
