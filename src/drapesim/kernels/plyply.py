@@ -1,15 +1,17 @@
-"""Ply–ply contact: nodes of one ply against the element surface of the ply below.
+"""Ply–ply contact: nodes of one ply (slaves) against the element surface of another.
 
-Pairing (every few hundred steps, the plies slide slowly relative to a step): master
-element centroids are binned in a hashed uniform grid; each slave node takes the
-closest centroid among the 27 neighbouring cells. Per step, each paired slave node is
-projected on its element's bilinear surface (centre tangents, clamped to the element),
-and the penalty/friction law of kernels.contact acts between the node and that surface
-point; the reaction is spread over the element's nodes with the bilinear weights.
+Pairing (every few hundred steps; the plies slide slowly relative to a step): master
+element centroids are binned in a hashed uniform grid; each slave node takes the element
+nearby whose distance to it is closest to the contact distance. Per step, the slave
+walks across edges to the element it lies over, and that element and the ones across
+its near edges and corner each push it with their own penalty on its true distance to
+their bilinear patch (the sum is smooth; see plyply_contact); friction acts through the
+element penetrated most. Reactions go to the elements' nodes with the bilinear weights.
+The bilinear patches of neighbouring elements share their edges, so the surface has no
+holes a node could slip through (element-wise plane patches would leave some at nodes).
 
-A node that slides off its element walks to the neighbouring element across that edge
-within the step. Race-free: the contact kernel writes per slave; the reactions are
-scattered serially in slave order.
+Race-free: the contact kernel writes per slave; the reactions are scattered serially in
+slave order.
 """
 
 from __future__ import annotations
@@ -137,7 +139,9 @@ def _closest_on_segment(node_x, ia, ib, sx, sy, sz):
 
 
 NEWTON_ITERATIONS = 12
-NEWTON_TOLERANCE = 1e-12
+NEWTON_TOLERANCE = 1e-8
+"""In ξ, η: the distance is stationary at the closest point, so its error is of the
+order of the square of the last step (1e-16 of the element size)."""
 
 
 @njit(cache=True, inline="always")
@@ -355,8 +359,8 @@ def _candidate(master_neighbours, e, k, xi, eta):
 
 @njit(cache=True, inline="always")
 def _add_reaction(master_force, s, j, w0, w1, w2, w3, fx, fy, fz):
-    """Spread the reaction −f of a force f on slave s over the nodes of its candidate
-    element j with the bilinear weights of the contact point."""
+    """Add the reaction −f of a force f on slave s to the nodes of its candidate
+    element j, spread with the bilinear weights of the contact point."""
     for a in range(4):
         w = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
         master_force[s, j, a, 0] -= w * fx
@@ -392,11 +396,10 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
     damping_loss [s] (J); penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
         e = pair[s]
+        # master_force[s, j] is written (not zeroed) for the slots j that act; the
+        # scatter reads only those
         for j in range(4):
             contact_elems[s, j] = -1
-            for a in range(4):
-                for k in range(3):
-                    master_force[s, j, a, k] = 0.0
         for k in range(3):
             slave_force[s, k] = 0.0
         normal_force[s] = 0.0
@@ -493,7 +496,11 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
             slave_force[s, 0] += f * cnx
             slave_force[s, 1] += f * cny
             slave_force[s, 2] += f * cnz
-            _add_reaction(master_force, s, j, w0, w1, w2, w3, f * cnx, f * cny, f * cnz)
+            for a in range(4):
+                w = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
+                master_force[s, j, a, 0] = -w * f * cnx
+                master_force[s, j, a, 1] = -w * f * cny
+                master_force[s, j, a, 2] = -w * f * cnz
             if p > dom_p:
                 dom_p = p
                 dom = j
