@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.drapesim-installed
 
-.PHONY: setup demo test lint examples clean
+.PHONY: setup demo demo-characterise test lint examples clean
 
 setup: $(STAMP)
 
@@ -15,9 +15,13 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# The most complete main job the project has: for now the calibration of the example
-# picture-frame campaign (synthetic data) into results/characterise.
+# The main job on its built-in default: the hemisphere reference case (two NCF plies,
+# spec §5.2) at the default element size, results and plots in results/hemisphere.
 demo: setup
+	$(BIN)/drapesim form --out results/hemisphere
+
+# The calibration of the example picture-frame campaign (synthetic data).
+demo-characterise: setup
 	$(BIN)/drapesim characterise examples/picture_frame/manifest.toml --out results/characterise
 
 test: setup

@@ -67,21 +67,33 @@ class GeometricRamp:
         r, a1 = self.rate_per_s, self.start_level
         return _quintic_coefficients(self.start_duration_s, a1, r * a1, r * r * a1)
 
-    def __call__(self, time_s: float) -> float:
+    def value_and_rate(self, time_s: float) -> tuple[float, float]:
+        """a and da/dt [1/s] at ``time_s``."""
         r = self.rate_per_s
         t1 = self.start_duration_s
         if time_s <= 0.0:
-            return 0.0
+            return 0.0, 0.0
         if time_s < t1:
             c = self._start_poly()
-            return float(((((c[5] * time_s + c[4]) * time_s + c[3]) * time_s) * time_s)
-                         * time_s)
+            t = time_s
+            value = ((((c[5] * t + c[4]) * t + c[3]) * t) * t) * t
+            rate = (((5.0 * c[5] * t + 4.0 * c[4]) * t + 3.0 * c[3]) * t) * t
+            return float(value), float(rate)
         t2 = t1 + self.growth_duration_s
         if time_s < t2:
-            return self.start_level * math.exp(r * (time_s - t1))
-        r2 = r
+            value = self.start_level * math.exp(r * (time_s - t1))
+            return value, r * value
         tau = self.stop_duration_s
         u = min((time_s - t2) / tau, 1.0)
-        # ln a = ln a2 + R2·τ·∫_0^u (1 − S(w)) dw; ∫_0^u S = u⁴(2.5 − 3u + u²)
+        # d(ln a)/dt = R·(1 − S(u)): ln a = ln a2 + R·τ·∫_0^u (1 − S(w)) dw, with
+        # ∫_0^u S = u⁴(2.5 − 3u + u²)
         integral = u - u**4 * (2.5 - 3.0 * u + u * u)
-        return self.stop_level * math.exp(r2 * tau * integral)
+        value = self.stop_level * math.exp(r * tau * integral)
+        return value, value * r * (1.0 - smooth_step(u))
+
+    def __call__(self, time_s: float) -> float:
+        return self.value_and_rate(time_s)[0]
+
+    def derivative_per_s(self, time_s: float) -> float:
+        """da/dt [1/s] at ``time_s``."""
+        return self.value_and_rate(time_s)[1]

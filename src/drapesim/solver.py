@@ -292,7 +292,8 @@ class ExplicitSolver:
 
 
 class _Progress:
-    """A rich progress bar: step, simulated time, kinetic/internal energy, ETA."""
+    """A rich progress bar: step, step rate, simulated time, kinetic/internal energy,
+    ETA."""
 
     def __init__(self, total: int, description: str):
         from rich.progress import (
@@ -306,11 +307,14 @@ class _Progress:
 
         self._progress = Progress(
             TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("steps  t = {task.fields[t_ms]:.3f} ms  K/U {task.fields[ratio]}"),
+            TextColumn("steps  {task.fields[rate]} steps/s  t = {task.fields[t_ms]:.3f} ms  "
+                       "K/U {task.fields[ratio]}"),
             TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), transient=False)
         self._progress.start()
-        self._task = self._progress.add_task(description, total=total, t_ms=0.0, ratio="-")
+        self._task = self._progress.add_task(description, total=total, t_ms=0.0, ratio="-",
+                                             rate="-")
         self._last = 0.0
+        self._start = time.perf_counter()
 
     def update(self, done: int, time_s: float, energy: EnergySample) -> None:
         now = time.perf_counter()
@@ -319,7 +323,9 @@ class _Progress:
         self._last = now
         ratio = (f"{100 * energy.kinetic_J / energy.internal_J:.2f} %"
                  if energy.internal_J > 0 else "-")
-        self._progress.update(self._task, completed=done, t_ms=1e3 * time_s, ratio=ratio)
+        rate = f"{done / (now - self._start):,.0f}" if now > self._start else "-"
+        self._progress.update(self._task, completed=done, t_ms=1e3 * time_s, ratio=ratio,
+                              rate=rate)
 
     def close(self) -> None:
         self._progress.stop()

@@ -55,3 +55,17 @@ def test_geometric_ramp_is_smooth_and_rate_bounded():
     late = a >= ramp.start_level
     assert (v[late] / a[late]).max() <= 40.0 * (1 + 1e-6)
     assert smooth_step(0.5) == 0.5 and smooth_step(-1) == 0 and smooth_step(2) == 1
+
+
+@pytest.mark.parametrize("stop_level", [0.8, 0.5])
+def test_geometric_ramp_derivative_matches_finite_differences(stop_level):
+    from drapesim.amplitudes import GeometricRamp
+
+    ramp = GeometricRamp(30.0, 0.05, stop_level)
+    h = 1e-7
+    for t in np.linspace(1e-4, ramp.duration_s - 1e-4, 57):
+        fd = (ramp(t + h) - ramp(t - h)) / (2 * h)
+        # (round-off of the central difference: about 1e-16 / h)
+        assert ramp.derivative_per_s(t) == pytest.approx(fd, rel=1e-6, abs=1e-7)
+    assert ramp.derivative_per_s(-1.0) == 0.0
+    assert ramp.derivative_per_s(ramp.duration_s + 1.0) == 0.0

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drapesim.amplitudes import smooth_step
+from drapesim.amplitudes import GeometricRamp, smooth_step
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
 from drapesim.kernels.contact import rigid_contact
@@ -36,32 +36,50 @@ CLAMP_FRACTION = 0.05
 """Share of the run spent clamping (blank-holder force ramping up) before the punch moves."""
 
 
+PUNCH_START_LEVEL = 0.05
+"""Share of the stroke reached from rest before the punch speed grows with its travel."""
+PUNCH_STOP_LEVEL = 0.5
+"""Share of the stroke after which the punch slows down smoothly to rest at the end."""
+
+
 @dataclass(frozen=True)
 class PunchMotion:
-    """Punch displacement u(t): 0 during clamping, then stroke·S((t − t_c)/(T − t_c)),
-    S the quintic smooth step (zero velocity and acceleration at both ends, spec §4).
+    """Punch displacement u(t): 0 during clamping, then stroke·a(t − t_c) with a the
+    geometric ramp (amplitudes.GeometricRamp): a quintic start from rest to 5 % of the
+    stroke, then a speed proportional to the travel (u̇/u = R) to half the stroke, then
+    a smooth stop (u̇ = ü = 0 at the end).
 
-    A growing-rate ramp (amplitudes.GeometricRamp) would keep kinetic/internal lower
-    early in the stroke, but it puts the highest punch speed near the end, and stopping
-    from it makes the fabric lift off and re-impact the tools: the smooth step stops
-    gently (docs/validation.md).
+    Why: the kinetic energy of the fabric moving with the punch grows with u̇², its
+    internal energy at least with u³ (the dome barely strains at first); a bounded u̇/u
+    keeps kinetic/internal low from the start of the stroke at the least duration. The
+    quintic smooth step, at the same duration, goes fastest at mid-stroke's start and
+    had kinetic/internal of 40–70 % just after 10 % of the stroke (docs/validation.md).
     """
 
     stroke_m: float
     clamp_s: float
-    duration_s: float
+    ramp: GeometricRamp
+
+    @classmethod
+    def of_duration(cls, stroke_m: float, clamp_s: float, punch_s: float) -> PunchMotion:
+        """The motion whose punch phase (after clamping) lasts ``punch_s``."""
+        unit = GeometricRamp(1.0, PUNCH_START_LEVEL, PUNCH_STOP_LEVEL)
+        return cls(stroke_m, clamp_s,
+                   GeometricRamp(unit.duration_s / punch_s, PUNCH_START_LEVEL,
+                                 PUNCH_STOP_LEVEL))
+
+    @property
+    def duration_s(self) -> float:
+        return self.clamp_s + self.ramp.duration_s
 
     def offset_m(self, t: float) -> float:
-        return self.stroke_m * smooth_step((t - self.clamp_s) / (self.duration_s - self.clamp_s))
+        return self.stroke_m * self.ramp(t - self.clamp_s)
 
     def velocity_m_per_s(self, t: float) -> float:
-        s = (t - self.clamp_s) / (self.duration_s - self.clamp_s)
-        if s <= 0.0 or s >= 1.0:
-            return 0.0
-        return self.stroke_m / (self.duration_s - self.clamp_s) * 30.0 * s * s * (1 - s) ** 2
+        return self.stroke_m * self.ramp.derivative_per_s(t - self.clamp_s)
 
     def time_at(self, offset_m: float) -> float:
-        """Inverse of offset_m (bisection; S is monotone)."""
+        """Inverse of offset_m (bisection; the ramp is monotone)."""
         lo, hi = self.clamp_s, self.duration_s
         for _ in range(80):
             mid = 0.5 * (lo + hi)
@@ -306,9 +324,9 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         name="upper platen")
     duration = (config.process.punch_time_ms * 1e-3 if config.process.punch_time_ms
                 else default_punch_time_s(config))
-    motion = PunchMotion(config.process.punch_stroke_mm * 1e-3,
-                         CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION),
-                         duration / (1 - CLAMP_FRACTION))
+    motion = PunchMotion.of_duration(config.process.punch_stroke_mm * 1e-3,
+                                     CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION),
+                                     duration)
     table = np.array(config.process.blank_holder_force, dtype=float)
     mu_tool = config.process.friction_tool_fabric
     stage = FormingStage(
@@ -335,11 +353,9 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
 
 
-DEFAULT_PUNCH_TIME_S = 0.1
-"""Stroke duration of the reference case (FCIM359, 50 mm). Kinetic/internal energy
-stays below 5 % only in the second half of the stroke at this speed; just after 10 % of
-the stroke, where the fabric moves but is barely strained, it is far higher
-(docs/validation.md)."""
+DEFAULT_PUNCH_TIME_S = 0.14
+"""Punch phase of the reference case (FCIM359, 50 mm): u̇/u = 33.5 /s, peak speed
+about 1 m/s; kinetic/internal measured in docs/validation.md."""
 
 
 def default_punch_time_s(config: FormConfig) -> float:

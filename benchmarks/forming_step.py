@@ -1,0 +1,101 @@
+"""Benchmark: the all-in cost of a forming step, per part, and the memory it needs.
+
+Builds the reference case (two 300 mm plies, spec §5.2) at each element size, runs a
+few hundred steps to get the plies into contact with the tools and each other (the
+plies start stacked in contact: every ply–ply slave is active from the first step),
+then times each part of the step separately — membrane, each rigid tool, each ply–ply
+pass, the nodal update — and the plain solver step. Reports ns per element-cycle (the
+forming issue's figure: whole step / elements) and the peak resident memory of the
+process after building the model (what a run of that size needs, less the outputs).
+
+    python benchmarks/forming_step.py [--sizes 5,2,1] [--steps 300]
+
+The full run time of a size follows from ns per element-cycle × elements × steps
+(steps = punch time / stable step, printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+
+import numba
+import numpy as np
+from _machine import machine_line
+
+from drapesim.config import FormConfig
+from drapesim.materials import load_material
+from drapesim.scenarios import hemisphere
+from drapesim.solver import ExplicitSolver, HeldNodes
+
+
+def _timed(totals: dict, name: str, fn, *args) -> None:
+    start = time.perf_counter()
+    fn(*args)
+    totals[name] = totals.get(name, 0.0) + time.perf_counter() - start
+
+
+def _apply_tools(solver, setup, t: float, args: tuple) -> None:
+    stage = setup.stage
+    stage.punch.apply(solver, -setup.motion.offset_m(t), -setup.motion.velocity_m_per_s(t),
+                      *args)
+    stage.lower.apply(solver, 0.0, 0.0, *args)
+    stage.upper.apply(solver, stage.platen_z_m, stage.platen_v_m_per_s, *args)
+
+
+def measure(element_size_mm: float, steps: int) -> dict:
+    config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
+    setup = hemisphere.build(config, load_material("fcim359"))
+    model, stage = setup.model, setup.stage
+    solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
+                            output_every=10**9, stages=[stage])
+    for _ in range(100):  # compile and settle the contacts
+        solver.step()
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    parts: dict[str, float] = {}
+    args = (stage.contact_offset_m, stage.alpha, stage.damping)
+    for _ in range(steps):
+        s = solver.state
+        t = s.time_s
+        _timed(parts, "membrane", solver.internal_forces)
+        s.node_ext_force[:] = 0.0
+        _timed(parts, "tools", _apply_tools, solver, setup, t, args)
+        _timed(parts, "ply-ply", stage.apply_plyply, solver)
+        stage._reaction_N = -float(np.sum(stage.upper.force_z))
+        _timed(parts, "update", solver.advance)
+        stage.after_advance(solver)
+    start = time.perf_counter()
+    for _ in range(steps):
+        solver.step()
+    whole = (time.perf_counter() - start) / steps
+    elements = model.element_count
+    run_steps = int(np.ceil(setup.motion.duration_s / model.time_step_s))
+    return {"element_size_mm": element_size_mm, "elements": elements,
+            "ns": {k: v / steps / elements * 1e9 for k, v in parts.items()},
+            "step_ns_per_element_cycle": whole / elements * 1e9,
+            "run_steps": run_steps, "predicted_run_s": whole * run_steps,
+            "peak_memory_mib": peak_mib}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="10,5,2", help="element sizes in mm")
+    parser.add_argument("--steps", type=int, default=300)
+    args = parser.parse_args()
+    print(machine_line(), f"numba threads {numba.get_num_threads()}")
+    print("| element | elements | membrane | tools | ply–ply | update | whole step "
+          "| run steps | predicted run | peak memory |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for size in (float(x) for x in args.sizes.split(",")):
+        r = measure(size, args.steps)
+        ns = r["ns"]
+        print(f"| {size:g} mm | {r['elements']:,} | {ns['membrane']:.0f} | {ns['tools']:.0f} "
+              f"| {ns['ply-ply']:.0f} | {ns['update']:.0f} "
+              f"| {r['step_ns_per_element_cycle']:.0f} | {r['run_steps']:,} "
+              f"| {r['predicted_run_s']:.0f} s | {r['peak_memory_mib']:.0f} MiB |",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
