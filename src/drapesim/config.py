@@ -108,6 +108,21 @@ class NumericsSection(_Strict):
     mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
 
 
+class DefectsSection(_Strict):
+    """Defect classification (spec §7; drapesim.post.defects)."""
+
+    wrinkling_threshold: float = Field(
+        default=-0.03, ge=-1.0, lt=0.0, description="wrinkling strain at or below which "
+        "a face shows in-plane waviness (the source: −0.03)")
+    positive_onset_deg: float | None = Field(
+        default=None, gt=0.0, lt=90.0, description="positive shear taken as excessive; "
+        "default: the material's stitch damage onset (the negative locking angle for a "
+        "law without a stitch)")
+    negative_locking_deg: float = Field(
+        default=50.0, gt=0.0, lt=90.0, description="magnitude of negative shear taken as "
+        "excessive (assumed)")
+
+
 class FormConfig(_Strict):
     mesh: MeshSection = MeshSection()
     tools: ToolsSection = ToolsSection()
@@ -115,6 +130,7 @@ class FormConfig(_Strict):
     blank: BlankSection = BlankSection()
     material: MaterialSection = MaterialSection()
     numerics: NumericsSection = NumericsSection()
+    defects: DefectsSection = DefectsSection()
 
     @model_validator(mode="after")
     def _geometry(self):

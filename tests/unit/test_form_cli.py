@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import meshio
+import pytest
 from typer.testing import CliRunner
 
 from drapesim.cli import app
@@ -52,6 +53,18 @@ def test_form_writes_the_promised_outputs(tmp_path):
     mesh = meshio.read(out / "ply1_10mm.vtu")
     assert "shear_deg" in mesh.cell_data and "contact_pressure_kPa" in mesh.point_data
     assert "ply1_10mm.vtu" in (out / "results.pvd").read_text()
+    # defects (spec §7): face maps and areas that agree with the VTU's face fields
+    assert (out / "defects_ply1_10mm.png").is_file()
+    areas = ply["defects"]
+    assert set(areas) == {"macro_area_mm2", "meso_area_mm2"}
+    assert set(areas["meso_area_mm2"]) == {"convex", "concave"}
+    element_mm2 = 20.0 * 20.0  # reference area of one element
+    for face in ("convex", "concave"):
+        codes = mesh.cell_data[f"defect_{face}"][0]
+        assert areas["meso_area_mm2"][face] == pytest.approx(element_mm2 * (codes == 1).sum())
+        assert areas["macro_area_mm2"] == pytest.approx(element_mm2 * (codes == 2).sum())
+        w = mesh.cell_data[f"wrinkling_strain_{face}"][0]
+        assert (w <= 0).all()
 
 
 def test_form_refuses_a_punch_that_does_not_fit(tmp_path):

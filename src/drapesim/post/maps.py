@@ -40,6 +40,41 @@ def top_view_map(node_x_m: np.ndarray, elem_nodes: np.ndarray, values: np.ndarra
     return fig
 
 
+def defect_map(node_x_m: np.ndarray, elem_nodes: np.ndarray, classes: np.ndarray, *,
+               title: str, face_labels: tuple[str, str],
+               outlines_mm: list[tuple[float, str]] = ()):
+    """Top views of the defect class on the two faces of a ply, side by side.
+
+    classes [m, 2]: post.defects codes (none, meso, macro) per element and face.
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    colours = ("#e8e8e8", "#f0a030", "#c0202a")
+    names = ("none", "meso: in-plane waviness", "macro: out-of-plane fold")
+    xy = node_x_m[:, :2] * 1e3
+    polys = xy[elem_nodes]
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.6))
+    for k, ax in enumerate(axes):
+        coll = PolyCollection(polys, array=classes[:, k].astype(float),
+                              cmap=ListedColormap(colours), edgecolors="none")
+        coll.set_clim(-0.5, 2.5)
+        ax.add_collection(coll)
+        for radius, _name in outlines_mm:
+            ax.add_patch(Circle((0, 0), radius, fill=False, ls="--", lw=0.9, color="k"))
+        ax.set_xlim(xy[:, 0].min(), xy[:, 0].max())
+        ax.set_ylim(xy[:, 1].min(), xy[:, 1].max())
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [mm]")
+        ax.set_title(face_labels[k], fontsize=9)
+    axes[0].set_ylabel("y [mm]")
+    fig.legend(handles=[Patch(color=c, label=n) for c, n in zip(colours, names, strict=True)],
+               loc="lower center", ncol=3, fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.subplots_adjust(bottom=0.16)
+    return fig
+
+
 def history_plot(x, series: dict[str, np.ndarray], *, xlabel: str, ylabel: str, title: str):
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for name, y in series.items():

@@ -367,6 +367,24 @@ def _punch_label(punch_mm: float) -> str:
     return f"{punch_mm:g}mm"
 
 
+def defect_criteria(config: FormConfig, fabric: Fabric):
+    """The defect classification's thresholds from the [defects] settings; the positive
+    onset defaults to the material's stitch damage onset."""
+    from drapesim.post.defects import DefectCriteria
+
+    d = config.defects
+    negative = math.radians(d.negative_locking_deg)
+    if d.positive_onset_deg is not None:
+        positive = math.radians(d.positive_onset_deg)
+    elif fabric.shear.stitch is not None:
+        positive = fabric.shear.stitch.damage_onset_rad
+    else:
+        positive = negative
+    return DefectCriteria(positive_onset_rad=positive, negative_locking_rad=negative,
+                          wrinkling_threshold=d.wrinkling_threshold,
+                          concave_family=config.blank.concave_face_family)
+
+
 def shear_statistics(shear_deg: np.ndarray) -> dict:
     """The summary's shear figures of a set of elements (degrees, signed)."""
     if shear_deg.size == 0:
@@ -404,7 +422,8 @@ class _Recorder:
     def write_frame(self, solver, fields, punch_mm: float) -> None:
         from drapesim.io.results import save_figure
         from drapesim.io.vtk import write_vtu
-        from drapesim.post.maps import top_view_map
+        from drapesim.post import defects
+        from drapesim.post.maps import defect_map, top_view_map
 
         su, m, s = self.setup, self.setup.model, solver.state
         st = su.stage
@@ -421,6 +440,12 @@ class _Recorder:
         outlines = [(0.5 * su.config.tools.punch_diameter_mm, "punch"),
                     (0.5 * su.config.tools.hole_diameter_mm, "hole")]
         lim = float(np.max(np.abs(shear_deg))) or 1.0
+        criteria = defect_criteria(su.config, su.fabric)
+        classes = defects.classify(fields.shear_rad, fields.strain, criteria)
+        faces_w = defects.face_wrinkling_strain(fields.strain, criteria.concave_family)
+        g_concave = criteria.concave_family
+        face_labels = (f"convex face (yarns G{3 - g_concave})",
+                       f"concave face, punch side (yarns G{g_concave})")
         for k, ((e0, e1), (n0, n1)) in enumerate(zip(su.ply_element_ranges,
                                                      su.ply_node_ranges, strict=True)):
             name = f"ply{k + 1}_{_punch_label(punch_mm)}"
@@ -430,7 +455,11 @@ class _Recorder:
                     "fibre_strain_2": fields.strain[e0:e1, 1],
                     "stitch_damage": fields.damage[e0:e1],
                     "yarn_direction_1": fields.directions[e0:e1, 0],
-                    "yarn_direction_2": fields.directions[e0:e1, 1]}
+                    "yarn_direction_2": fields.directions[e0:e1, 1],
+                    "wrinkling_strain_convex": faces_w[e0:e1, 0],
+                    "wrinkling_strain_concave": faces_w[e0:e1, 1],
+                    "defect_convex": classes[e0:e1, 0].astype(np.int32),
+                    "defect_concave": classes[e0:e1, 1].astype(np.int32)}
             point = {"displacement_mm": (s.node_x[n0:n1] - m.node_X[n0:n1]) * 1e3,
                      "contact_force_N": contact_N[n0:n1],
                      "contact_pressure_kPa": contact_N[n0:n1] / area[n0:n1] * 1e-3}
@@ -441,6 +470,13 @@ class _Recorder:
                 title=f"Signed shear angle, ply {k + 1}, punch {punch_mm:g} mm",
                 label="shear angle γ [deg]", outlines_mm=outlines),
                 self.out / f"shear_{name}.png")
+            save_figure(defect_map(
+                s.node_x[n0:n1], quads, classes[e0:e1],
+                title=f"Defects, ply {k + 1}, punch {punch_mm:g} mm (meso: wrinkling "
+                      f"strain ≤ {criteria.wrinkling_threshold:g}; macro: excessive shear "
+                      "with compression)",
+                face_labels=face_labels, outlines_mm=outlines),
+                self.out / f"defects_{name}.png")
             sel = formed[e0:e1]
             damaged = fields.damage[e0:e1] > 0.0
             plies.append({
@@ -448,6 +484,7 @@ class _Recorder:
                 "fibre_strain_min": [float(fields.strain[e0:e1, 0].min()),
                                      float(fields.strain[e0:e1, 1].min())],
                 "stitch_damaged_area_mm2": float(np.sum(m.elem_area0[e0:e1][damaged]) * 1e6),
+                "defects": defects.defect_areas_mm2(classes[e0:e1], m.elem_area0[e0:e1]),
             })
         self.frames.append({"punch_mm": punch_mm, "punch_force_N": st.punch_force_N(),
                             "blank_holder_force_N": st.blank_holder_force_N(
