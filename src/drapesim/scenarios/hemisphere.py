@@ -396,6 +396,20 @@ def shear_statistics(shear_deg: np.ndarray) -> dict:
             "p75": float(p[3]), "p95": float(p[4])}
 
 
+def ply_grids(setup: FormingSetup) -> list:
+    """The 10 mm GSA grid of each ply located in its reference mesh (post.grid)."""
+    from drapesim.mesh import yarn_directions
+    from drapesim.post.grid import track_grid
+
+    m, cfg = setup.model, setup.config
+    grids = []
+    for (e0, e1), orientation in zip(setup.ply_element_ranges, cfg.blank.orientations(),
+                                     strict=True):
+        g1, g2 = yarn_directions(orientation, cfg.blank.stitch_angle_deg)
+        grids.append(track_grid(m.node_X, m.elem_nodes[e0:e1], g1, g2))
+    return grids
+
+
 @dataclass
 class _Recorder:
     """Histories and frame outputs of a forming run."""
@@ -407,6 +421,7 @@ class _Recorder:
     rows: list = field(default_factory=list)
     frames: list = field(default_factory=list)
     pvd: list = field(default_factory=list)
+    grids: list = field(default_factory=list)
 
     def __call__(self, solver, fields) -> None:
         su = self.setup
@@ -420,9 +435,10 @@ class _Recorder:
             self.write_frame(solver, fields, self.frame_steps[step])
 
     def write_frame(self, solver, fields, punch_mm: float) -> None:
-        from drapesim.io.results import save_figure
+        from drapesim.io.results import save_figure, write_text
         from drapesim.io.vtk import write_vtu
         from drapesim.post import defects
+        from drapesim.post.grid import grid_csv, gsa_shear_deg
         from drapesim.post.maps import defect_map, top_view_map
 
         su, m, s = self.setup, self.setup.model, solver.state
@@ -477,6 +493,11 @@ class _Recorder:
                       "with compression)",
                 face_labels=face_labels, outlines_mm=outlines),
                 self.out / f"defects_{name}.png")
+            grid = self.grids[k]
+            grid_x = grid.positions_m(s.node_x)
+            write_text(self.out / f"grid_{name}.csv",
+                       grid_csv(grid.row, grid.col, grid_x,
+                                gsa_shear_deg(grid.row, grid.col, grid_x)))
             sel = formed[e0:e1]
             damaged = fields.damage[e0:e1] > 0.0
             plies.append({
@@ -514,7 +535,7 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
     for f_mm in config.process.frames_mm:
         k = int(round(su.motion.time_at(f_mm * 1e-3) / m.time_step_s))
         frame_steps[min(k, n_steps - 1)] = f_mm
-    recorder = _Recorder(su, out, frame_steps)
+    recorder = _Recorder(su, out, frame_steps, grids=ply_grids(su))
     solver = ExplicitSolver(m, control, output_every=max(1, n_steps // 400),
                             on_output=recorder, stages=[su.stage])
     solver.extra_output_steps = set(frame_steps)
