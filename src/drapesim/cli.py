@@ -85,6 +85,47 @@ def characterise(
     _out.print(f"results in {out}")
 
 
+@app.command("compare-grid")
+@user_errors
+def compare_grid(
+    simulated: Annotated[Path, typer.Argument(help="Simulated grid CSV "
+                                              "(grid_ply<k>_<punch>mm.csv of a form run).")],
+    measured: Annotated[list[Path], typer.Argument(help="Measured grid CSV(s) "
+                                                   "row,col,x_mm,y_mm,z_mm; repeated "
+                                                   "measurements are averaged.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
+        "results/compare-grid"),
+    register: Annotated[bool, typer.Option(
+        "--register", help="Fit the measured grid rigidly onto the simulated one before "
+        "measuring distances (default: the common tool frame).")] = False,
+):
+    """Compare a simulated GSA grid with measured ones (spec §8).
+
+    Writes distance.png, shear_difference.png, densities.png and summary.json to OUT.
+    """
+    from drapesim.io.results import prepare_out_dir, write_json
+    from drapesim.post.compare import compare, plots, read_grid_csv
+
+    sim = read_grid_csv(simulated)
+    meas = [read_grid_csv(m) for m in measured]
+    result = compare(sim, meas, register=register)
+    out_dir = prepare_out_dir(out)
+    plots(result, out_dir)
+    summary = {"simulated": str(simulated), "measured": [str(m) for m in measured],
+               **result.summary}
+    write_json(out_dir / "summary.json", summary)
+    s = result.summary
+    _out.print(f"points compared: {s['points_compared']}; distance mean "
+               f"{s['distance_mm']['mean']:.2f} mm, max {s['distance_mm']['max']:.2f} mm")
+    if s["shear_diff_deg"]["mean_abs"] is not None:
+        _out.print(f"shear difference |mean| {s['shear_diff_deg']['mean_abs']:.2f}°, max "
+                   f"{s['shear_diff_deg']['max_abs']:.2f}°; density RMSE "
+                   f"{s['pdf_rmse_percent']:.1f} % of the measured peak")
+    if s["repeatability_rmse_percent"] is not None:
+        _out.print(f"repeatability: {s['repeatability_rmse_percent']:.1f} % of the range")
+    _out.print(f"results in {out_dir}")
+
+
 class Direction(StrEnum):
     positive = "positive"
     negative = "negative"
