@@ -126,6 +126,41 @@ def compare_grid(
     _out.print(f"results in {out_dir}")
 
 
+@app.command()
+@user_errors
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="Output folder of a drapesim form run.")],
+    measured: Annotated[list[Path] | None, typer.Option(
+        "--measured", help="Measured grid CSV (repeat the option for repeats); compared "
+        "with the simulated grid of --ply at the last frame.")] = None,
+    ply: Annotated[int, typer.Option("--ply", help="Ply whose grid is compared.")] = 1,
+):
+    """Write RUN_DIR/report.html: one self-contained page (figures embedded) with the
+    set-up, energy checks, shear statistics and maps, defect maps and areas, and the
+    grid comparison when measured grids are given."""
+    from drapesim.io.results import write_json, write_text
+    from drapesim.post.compare import compare, plots, read_grid_csv
+    from drapesim.post.report import read_run, render
+
+    summary, _, _ = read_run(run_dir)
+    comparison = comparison_dir = None
+    if measured:
+        nplies = len(summary["frames"][-1]["plies"])
+        if not 1 <= ply <= nplies:
+            raise InputError(f"--ply must lie in 1..{nplies} (got {ply})")
+        last = summary["frames"][-1]["punch_mm"]
+        sim_path = run_dir / f"grid_ply{ply}_{last:g}mm.csv"
+        result = compare(read_grid_csv(sim_path), [read_grid_csv(m) for m in measured])
+        comparison_dir = run_dir / "grid_comparison"
+        comparison_dir.mkdir(exist_ok=True)
+        plots(result, comparison_dir)
+        comparison = {"simulated": str(sim_path), "measured": [str(m) for m in measured],
+                      **result.summary}
+        write_json(comparison_dir / "summary.json", comparison)
+    path = write_text(run_dir / "report.html", render(run_dir, comparison, comparison_dir))
+    _out.print(f"report in {path}")
+
+
 class Direction(StrEnum):
     positive = "positive"
     negative = "negative"

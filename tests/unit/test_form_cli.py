@@ -53,6 +53,13 @@ def test_form_writes_the_promised_outputs(tmp_path):
     mesh = meshio.read(out / "ply1_10mm.vtu")
     assert "shear_deg" in mesh.cell_data and "contact_pressure_kPa" in mesh.point_data
     assert "ply1_10mm.vtu" in (out / "results.pvd").read_text()
+    # the resolved configuration is kept with the results and reruns the same case
+    from drapesim.config import load_form_config
+
+    again, _ = load_form_config(out / "config.toml")
+    original, _ = load_form_config(cfg)
+    assert again == original
+    assert (out / "material.toml").is_file()
     # GSA grid per ply and frame (spec §8): 961 points of the 10 mm grid
     grid_lines = (out / "grid_ply2_10mm.csv").read_text().splitlines()
     assert grid_lines[0] == "row,col,x_mm,y_mm,z_mm,shear_deg" and len(grid_lines) == 962

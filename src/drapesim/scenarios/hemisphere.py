@@ -396,6 +396,19 @@ def shear_statistics(shear_deg: np.ndarray) -> dict:
             "p75": float(p[3]), "p95": float(p[4])}
 
 
+def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
+    """config.toml (the resolved configuration: what reruns the case) and material.toml
+    (the material as used) beside the results."""
+    import tomli_w
+
+    from drapesim.io.results import write_text
+    from drapesim.materials import fabric_to_toml
+
+    write_text(out / "config.toml", "# resolved configuration of this run (drapesim form)\n"
+               + tomli_w.dumps(config.model_dump(exclude_none=True)))
+    write_text(out / "material.toml", fabric_to_toml(fabric))
+
+
 def ply_grids(setup: FormingSetup) -> list:
     """The 10 mm GSA grid of each ply located in its reference mesh (post.grid)."""
     from drapesim.mesh import yarn_directions
@@ -580,5 +593,6 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
         },
         "frames": recorder.frames,
     }
+    write_run_inputs(out, config, fabric)
     write_json(out / "summary.json", summary)
     return summary
