@@ -31,3 +31,23 @@ def make_campaign(directory, seed: int, *, outliers_per_direction: int = 2,
     tests = [tests[i] for i in order]
     manifest = write_campaign(directory, law, tests, rng)
     return manifest, tests
+
+
+TINY_FORMING_TOML = """
+[mesh]
+element_size_mm = 20.0
+[process]
+punch_stroke_mm = 10.0
+frames_mm = [10.0]
+punch_time_ms = 8.0
+blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
+"""
+
+
+@pytest.fixture(scope="session")
+def tiny_forming_config(tmp_path_factory):
+    """A forming configuration that runs in seconds (20 mm elements, 10 mm stroke in
+    8 ms): for tests of files, tables and plumbing, not of physics."""
+    path = tmp_path_factory.mktemp("tiny") / "tiny.toml"
+    path.write_text(TINY_FORMING_TOML)
+    return path

@@ -161,6 +161,55 @@ def report(
     _out.print(f"report in {path}")
 
 
+@app.command()
+@user_errors
+def sweep(
+    config: Annotated[Path | None, typer.Argument(
+        help="Base forming configuration (TOML); default: the reference case.")] = None,
+    vary: Annotated[list[str] | None, typer.Option(
+        "--vary", help="KEY=V1,V2,... with KEY a dotted config path (repeat for more "
+        "keys: their Cartesian product is run).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Sweep folder.")] = Path(
+        "results/sweep"),
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); "
+        "default: a local cluster.")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Local cluster workers (default: one per core).")] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+):
+    """Run forming variants as Dask tasks; write one folder per variant and sweep.csv.
+
+    Variants that finished before are not run again; a failing variant is recorded and
+    does not stop the others.
+    """
+    from drapesim.config import load_form_config
+    from drapesim.sweep import parse_vary, run_sweep
+
+    if not vary:
+        raise InputError("give at least one --vary KEY=V1,V2,...")
+    cfg, _ = load_form_config(config)
+    rows = run_sweep(cfg, [parse_vary(v) for v in vary], out, scheduler=scheduler,
+                     workers=workers, progress=progress)
+    failed = [r for r in rows if r["status"] != "ok"]
+    _out.print(f"{len(rows)} variants: {len(rows) - len(failed)} ok, {len(failed)} failed; "
+               f"table in {out / 'sweep.csv'}")
+    for r in failed:
+        _out.print(f"  {r['run_folder']}: {r['status']}")
+
+
+@app.command("plot-sweep")
+@user_errors
+def plot_sweep_command(
+    sweep_dir: Annotated[Path, typer.Argument(help="Folder of a drapesim sweep.")],
+):
+    """Box plots of the shear angles per variant and the extreme shear over the sweep."""
+    from drapesim.sweep import plot_sweep
+
+    for path in plot_sweep(sweep_dir):
+        _out.print(f"wrote {path}")
+
+
 class Direction(StrEnum):
     positive = "positive"
     negative = "negative"
@@ -259,18 +308,7 @@ def form(
 
     _set_threads(threads)
     cfg, base = load_form_config(config)
-    try:
-        cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
-    except Exception as exc:  # pydantic ValidationError of an override
-        from pydantic import ValidationError
-
-        if isinstance(exc, ValidationError):
-            from drapesim.config import FormConfig
-            from drapesim.io.inputs import format_validation_error
-
-            field, message = format_validation_error(exc, FormConfig)
-            raise InputError(message, field=field) from None
-        raise
+    cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
     if material is not None:
         fabric = load_material(material)
     elif cfg.material.file is not None:

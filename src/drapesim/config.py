@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -169,10 +170,18 @@ def load_form_config(path=None):
 def with_overrides(config: FormConfig, **dotted) -> FormConfig:
     """A copy of the config with dotted keys replaced (``mesh.element_size_mm=2``),
     validated again; None values are ignored."""
+    from drapesim.errors import InputError
+    from drapesim.io.inputs import validate
+
     data = config.model_dump()
     for key, value in dotted.items():
         if value is None:
             continue
         section, _, name = key.partition(".")
+        if section not in data or not name:
+            close = difflib.get_close_matches(section, list(data), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise InputError(f"unknown config section '{section}' (expected one of "
+                             f"{', '.join(data)}){hint}", field=key)
         data[section][name] = value
-    return FormConfig.model_validate(data)
+    return validate(FormConfig, data, None)

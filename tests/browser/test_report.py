@@ -12,15 +12,6 @@ from typer.testing import CliRunner
 from drapesim.cli import app
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-TINY = """
-[mesh]
-element_size_mm = 20.0
-[process]
-punch_stroke_mm = 10.0
-frames_mm = [10.0]
-punch_time_ms = 8.0
-blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
-"""
 
 
 def _screenshot(page, png, profile):
@@ -43,12 +34,10 @@ def _colourful_share(rgb):
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    base = tmp_path_factory.mktemp("report")
-    cfg = base / "tiny.toml"
-    cfg.write_text(TINY)
-    out = base / "run"
-    result = CliRunner().invoke(app, ["form", str(cfg), "--out", str(out), "--no-progress"])
+def run_dir(tmp_path_factory, tiny_forming_config):
+    out = tmp_path_factory.mktemp("report") / "run"
+    result = CliRunner().invoke(app, ["form", str(tiny_forming_config), "--out", str(out),
+                                      "--no-progress"])
     assert result.exit_code == 0, result.output
     return out
 

@@ -57,5 +57,9 @@ def test_unknown_key_suggests(tmp_path):
 def test_overrides_are_validated():
     cfg = with_overrides(FormConfig(), **{"mesh.element_size_mm": 2.0})
     assert cfg.mesh.element_size_mm == 2.0
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError, match="mesh.element_size_mm"):
         with_overrides(FormConfig(), **{"mesh.element_size_mm": -2.0})
+    with pytest.raises(InputError, match="did you mean 'element_size_mm'"):
+        with_overrides(FormConfig(), **{"mesh.element_size": 2.0})
+    with pytest.raises(InputError, match="did you mean 'process'"):
+        with_overrides(FormConfig(), **{"proces.friction_tool_fabric": 0.2})
