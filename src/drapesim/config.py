@@ -16,7 +16,7 @@ class MeshSection(_Strict):
     element_size_mm: float = Field(
         default=10.0, gt=0.0, le=100.0,
         description="default 10 mm: the reference case in about 2 minutes on 2 cores; "
-                    "5 mm takes about 13, the source's 1 mm hours (docs/benchmarks.md)")
+                    "5 mm takes 13–17, the source's 1 mm hours (docs/benchmarks.md)")
 
 
 class ToolsSection(_Strict):
