@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -63,7 +64,10 @@ class GeometricRamp:
     def duration_s(self) -> float:
         return self.start_duration_s + self.growth_duration_s + self.stop_duration_s
 
+    @functools.cached_property
     def _start_poly(self) -> np.ndarray:
+        """Coefficients of the start quintic (computed once: the ramp is evaluated every
+        step of a run)."""
         r, a1 = self.rate_per_s, self.start_level
         return _quintic_coefficients(self.start_duration_s, a1, r * a1, r * r * a1)
 
@@ -74,7 +78,7 @@ class GeometricRamp:
         if time_s <= 0.0:
             return 0.0, 0.0
         if time_s < t1:
-            c = self._start_poly()
+            c = self._start_poly
             t = time_s
             value = ((((c[5] * t + c[4]) * t + c[3]) * t) * t) * t
             rate = (((5.0 * c[5] * t + 4.0 * c[4]) * t + 3.0 * c[3]) * t) * t
