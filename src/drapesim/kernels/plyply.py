@@ -440,9 +440,6 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         m = 0.5 * node_mass[n]
         kp = penalty_alpha * m / (dt * dt)
         cdamp = 2.0 * damping_ratio * math.sqrt(kp * m)
-        xi_e = xi
-        eta_e = eta
-        e0 = e
         nearest = math.inf
         fn_sum = 0.0
         energy = 0.0
@@ -451,12 +448,12 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         dw0 = dw1 = dw2 = dw3 = 0.0
         dnx = dny = dnz = 0.0
         for j in range(4):
-            c = _candidate(master_neighbours, e0, j, xi_e, eta_e)
+            c = _candidate(master_neighbours, e, j, xi, eta)
             if c < 0:
                 continue
             if j == 0:
-                sxi = xi_e
-                seta = eta_e
+                sxi = xi
+                seta = eta
             else:
                 sxi, seta, pnx, pny, pnz, pg = _project(node_x, master_elem_nodes, c,
                                                         sx, sy, sz)
