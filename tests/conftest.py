@@ -51,3 +51,25 @@ def tiny_forming_config(tmp_path_factory):
     path = tmp_path_factory.mktemp("tiny") / "tiny.toml"
     path.write_text(TINY_FORMING_TOML)
     return path
+
+
+TWO_FRAME_FORMING_TOML = """
+[mesh]
+element_size_mm = 20.0
+[blank]
+plies = 2
+[process]
+punch_stroke_mm = 10.0
+frames_mm = [5.0, 10.0]
+punch_time_ms = 8.0
+blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
+"""
+
+
+@pytest.fixture(scope="session")
+def two_frame_forming_config(tmp_path_factory):
+    """The tiny forming case with frames at 5 and 10 mm (file names, interruption
+    between frames)."""
+    path = tmp_path_factory.mktemp("two_frames") / "tiny2.toml"
+    path.write_text(TWO_FRAME_FORMING_TOML)
+    return path

@@ -25,6 +25,7 @@ _err = Console(stderr=True, highlight=False, soft_wrap=True)
 _out = Console(highlight=False, soft_wrap=True)
 
 EXIT_INPUT_ERROR = 2
+EXIT_UNSTABLE = 3
 
 
 def user_errors(func):
@@ -267,8 +268,7 @@ def picture_frame(
                          max_displacement_mm_=max_displacement, ramp_rate_per_s=ramp_rate,
                          unload_fraction=unload_to, progress=progress)
     except SimulationUnstable as exc:
-        _err.print(f"error: the simulation became unstable: {exc}", markup=False)
-        raise typer.Exit(3) from None
+        _report_unstable(exc)
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
                f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
                "element-cycle)")
@@ -278,6 +278,30 @@ def picture_frame(
                f"kinetic/internal {summary['kinetic_to_internal_max_percent']:.2f} %, "
                f"hourglass/internal {summary['hourglass_to_internal_max_percent']:.2f} %")
     _out.print(f"results in {out}")
+
+
+def _report_unstable(exc, out: Path | None = None) -> None:
+    """The instability diagnostic on stderr (a few lines: what, where, why, what to do,
+    what was kept), then exit code 3."""
+    _err.print(f"error: the simulation became unstable at step {exc.step} "
+               f"(t = {exc.time_s * 1e3:.4g} ms"
+               + (f", punch {exc.punch_mm:.2f} mm" if hasattr(exc, "punch_mm") else "")
+               + f"): {exc.problem}", markup=False)
+    for label, text in (("where", exc.where), ("likely cause", exc.cause),
+                        ("remedy", exc.remedy)):
+        if text:
+            _err.print(f"  {label}: {text}", markup=False)
+    last = getattr(exc, "last_good", None)
+    if last is not None and last["step"] >= 0:
+        _err.print(f"  last good state: step {last['step']} (punch {last['punch_mm']:.2f} "
+                   "mm)", markup=False)
+    kept = getattr(exc, "kept", None)
+    if kept:
+        _err.print(f"  kept: {', '.join(kept)}", markup=False)
+    if out is not None:
+        _err.print(f"  diagnostic in {out / 'failure.json'}; no summary.json was written",
+                   markup=False)
+    raise typer.Exit(EXIT_UNSTABLE)
 
 
 @app.command()
@@ -293,37 +317,63 @@ def form(
         "source's resolution is 1).")] = None,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
         "results/hemisphere"),
+    resume: Annotated[Path | None, typer.Option(
+        "--resume", help="Continue the interrupted run in this folder from its "
+        "checkpoint (with the config and material it was started with).")] = None,
     threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
 ):
     """Matched-tool forming over a hemisphere (spec §5.2): the reference case.
 
     Writes ply<k>_<punch>mm.vtu per ply and frame, results.pvd, shear maps, force and
-    energy plots and summary.json to OUT.
+    energy plots and summary.json to OUT. A checkpoint (OUT/checkpoint.npz) is written at
+    each frame, every [checkpoint] every_min minutes and on Ctrl-C or SIGTERM; resume
+    with --resume OUT.
     """
     from drapesim.config import load_form_config, with_overrides
     from drapesim.materials import DEFAULT_MATERIAL, load_material
     from drapesim.scenarios import hemisphere
-    from drapesim.solver import SimulationUnstable
+    from drapesim.solver import RunInterrupted, SimulationUnstable
 
     _set_threads(threads)
-    cfg, base = load_form_config(config)
-    cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
-    if material is not None:
-        fabric = load_material(material)
-    elif cfg.material.file is not None:
-        fabric = load_material(base / cfg.material.file)
-    else:
-        fabric = load_material(cfg.material.name or DEFAULT_MATERIAL)
+    if resume is not None:
+        given = [name for name, value in (("CONFIG", config), ("--material", material),
+                                          ("--element-size", element_size)) if value]
+        if given:
+            raise InputError(f"--resume continues a run with its own config and material; "
+                             f"drop {', '.join(given)}")
+        out = resume
     try:
-        summary = hemisphere.run(cfg, fabric, out, progress=progress)
+        if resume is not None:
+            summary = hemisphere.resume(resume, progress=progress)
+        else:
+            cfg, base = load_form_config(config)
+            cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
+            if material is not None:
+                fabric = load_material(material)
+            elif cfg.material.file is not None:
+                fabric = load_material(base / cfg.material.file)
+            else:
+                fabric = load_material(cfg.material.name or DEFAULT_MATERIAL)
+            if cfg.numerics.time_step_safety > 1.0:
+                _err.print(f"warning: numerics.time_step_safety = "
+                           f"{cfg.numerics.time_step_safety:g} > 1 puts the time step above "
+                           "the stability estimate; expect the run to become unstable",
+                           markup=False)
+            summary = hemisphere.run(cfg, fabric, out, progress=progress)
     except SimulationUnstable as exc:
-        _err.print(f"error: the simulation became unstable: {exc}", markup=False)
-        raise typer.Exit(3) from None
+        _report_unstable(exc, out)
+    except RunInterrupted as exc:
+        where = f" at punch {exc.punch_mm:.2f} mm" if hasattr(exc, "punch_mm") else ""
+        _err.print(f"interrupted by {exc.signal_name} at step {exc.step}{where}; "
+                   f"checkpoint written to {exc.checkpoint}. Resume with: drapesim form "
+                   f"--resume {out}", markup=False)
+        raise typer.Exit(128 + exc.signum) from None
     e = summary["energy"]
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
                f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
-               "element-cycle)")
+               "element-cycle)" + (", resumed from a checkpoint" if summary["resumed"]
+                                   else ""))
     for frame in summary["frames"]:
         shear = ", ".join(f"ply {k + 1}: {p['shear_deg']['max_negative']:+.1f}° / "
                           f"{p['shear_deg']['max_positive']:+.1f}°"

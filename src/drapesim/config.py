@@ -97,7 +97,10 @@ class MaterialSection(_Strict):
 
 
 class NumericsSection(_Strict):
-    time_step_safety: float = Field(default=0.9, gt=0.0, le=1.0)
+    time_step_safety: float = Field(
+        default=0.9, gt=0.0, le=10.0, description="share of the stable time-step estimate "
+        "used; above 1 the run is expected to become unstable (and is stopped with a "
+        "diagnostic)")
     hourglass_coefficient: float = Field(default=0.01, ge=0.0, le=1.0)
     hourglass_out_of_plane: float = Field(
         default=0.0, ge=0.0, le=1.0, description="share of the hourglass stiffness "
@@ -107,6 +110,22 @@ class NumericsSection(_Strict):
                                    description="α in k = α·m/Δt²")
     contact_damping: float = Field(default=0.2, ge=0.0, le=1.0)
     mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
+    energy_balance_limit_percent: float = Field(
+        default=10.0, gt=0.0, le=100.0, description="energy-balance error that stops the "
+        "run as unstable (reference runs stay below 2 %)")
+    max_node_speed_m_per_s: float = Field(
+        default=200.0, gt=0.0, description="a fabric node faster than this stops the run "
+        "as unstable (runaway kinetic energy; the punch moves at about 1 m/s, stick–slip "
+        "bursts of the flange reach 13 m/s at 10 mm elements)")
+
+
+class CheckpointSection(_Strict):
+    """When a forming run writes DIR/checkpoint.npz (drapesim form --resume DIR)."""
+
+    every_min: float = Field(
+        default=10.0, ge=0.0, description="wall-clock minutes between checkpoints "
+        "(0: only at frames and on SIGINT/SIGTERM)")
+    at_frames: bool = Field(default=True, description="also write one after each frame")
 
 
 class DefectsSection(_Strict):
@@ -132,6 +151,7 @@ class FormConfig(_Strict):
     material: MaterialSection = MaterialSection()
     numerics: NumericsSection = NumericsSection()
     defects: DefectsSection = DefectsSection()
+    checkpoint: CheckpointSection = CheckpointSection()
 
     @model_validator(mode="after")
     def _geometry(self):

@@ -202,8 +202,10 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         Mass scaling: elements whose stable step is smaller get a heavier density so
         that the run can use this step. None: no mass scaling.
     """
-    if not 0.0 < safety <= 1.0:
-        raise InputError(f"time-step safety factor must lie in (0, 1] (got {safety})")
+    if not 0.0 < safety <= 10.0:
+        # above 1 the step exceeds the stability estimate: allowed (to study or
+        # demonstrate instability), the solver's checks stop such a run
+        raise InputError(f"time-step safety factor must lie in (0, 10] (got {safety})")
     if hourglass_coefficient < 0.0:
         raise InputError("hourglass coefficient must be ≥ 0")
     if not 0.0 <= bulk_viscosity < 1.0:

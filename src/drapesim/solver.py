@@ -14,6 +14,7 @@ damage dissipation D + viscous dissipation V; the balance error is
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,17 +25,50 @@ import numpy as np
 from drapesim.errors import InputError
 from drapesim.kernels.integrate import advance_affine, gather_and_advance, kinetic_energy
 from drapesim.kernels.membrane import FLAG_COLLAPSED, element_fields, membrane_corner_forces
+from drapesim.kernels.quality import (
+    element_corner_quality,
+    fastest_node,
+    first_non_finite_node,
+)
 from drapesim.model import Model
 from drapesim.state import ElementFields, State
 
 
 class SimulationUnstable(RuntimeError):
-    """The run diverged (non-finite values, energy created from nothing, collapse)."""
+    """The run diverged (non-finite values, energy created from nothing, collapse).
 
-    def __init__(self, message: str, step: int, time_s: float):
+    Carries a diagnostic a user can act on: the step and time, where in the model
+    (``where``), the likely ``cause`` and a ``remedy``. ``str()`` is its first line.
+    """
+
+    def __init__(self, message: str, step: int, time_s: float, *, where: str = "",
+                 cause: str = "", remedy: str = ""):
         super().__init__(f"step {step}, t = {time_s:.6g} s: {message}")
+        self.problem = message
         self.step = step
         self.time_s = time_s
+        self.where = where
+        self.cause = cause
+        self.remedy = remedy
+
+    def diagnostic(self) -> dict:
+        return {"step": self.step, "time_s": self.time_s, "problem": self.problem,
+                "where": self.where, "likely_cause": self.cause, "remedy": self.remedy}
+
+
+class RunInterrupted(RuntimeError):
+    """The run was stopped by a signal (SIGINT, SIGTERM) after writing a checkpoint."""
+
+    def __init__(self, signum: int, step: int, time_s: float, checkpoint=None):
+        import signal
+
+        name = signal.Signals(signum).name
+        super().__init__(f"{name} at step {step} (t = {time_s:.6g} s)")
+        self.signum = signum
+        self.signal_name = name
+        self.step = step
+        self.time_s = time_s
+        self.checkpoint = checkpoint
 
 
 class Stage(Protocol):
@@ -121,19 +155,60 @@ class RunStats:
     steps: int = 0
     wall_s: float = 0.0
     loop_wall_s: float = 0.0
+    """Time spent in the time loop [s], over all sessions of a resumed run."""
     energies: list[EnergySample] = field(default_factory=list)
 
     def ns_per_element_cycle(self, element_count: int) -> float:
         return 1e9 * self.loop_wall_s / max(1, self.steps * element_count)
 
 
+ENERGY_FIELDS = tuple(f.name for f in dataclasses.fields(EnergySample))
+"""Column order of an energy history stored as an array (checkpoints)."""
+
+
+def energies_to_array(energies: list[EnergySample]) -> np.ndarray:
+    """Energy samples as an array [k, len(ENERGY_FIELDS)] (exact float64 round trip)."""
+    return np.array([[getattr(e, n) for n in ENERGY_FIELDS] for e in energies],
+                    dtype=np.float64).reshape(len(energies), len(ENERGY_FIELDS))
+
+
+def energies_from_array(table: np.ndarray) -> list[EnergySample]:
+    return [EnergySample(**{n: float(v) for n, v in zip(ENERGY_FIELDS, row, strict=True)})
+            for row in table]
+
+
+@dataclass
+class Diagnostics:
+    """Limits of the health checks made at every output step (beyond non-finite values,
+    energy created from nothing and collapsed or folded elements, which always stop a
+    run)."""
+
+    speed_limit_m_per_s: float | None = None
+    """A free node faster than this is taken as runaway kinetic energy."""
+    balance_limit_percent: float | None = None
+    """Energy-balance error that stops the run, checked once the larger side of the
+    balance exceeds ``balance_floor_J``."""
+    balance_floor_J: float = 1e-4
+    describe_node: Callable[[int], str] | None = None
+    """Words for a node (its ply, reference position); default: index and position."""
+    describe_element: Callable[[int], str] | None = None
+
+
 class ExplicitSolver:
-    """Run a Model under a Control; call ``on_output(solver, fields)`` at output steps."""
+    """Run a Model under a Control; call ``on_output(solver, fields)`` at output steps.
+
+    Long runs: ``checkpointer(solver, reason)`` (which writes everything a resume needs
+    and returns its path) is called after the output steps in ``checkpoint_steps``,
+    after an output step once ``checkpoint_every_s`` of wall time have passed since the
+    last one, and when ``stop_signal`` is set (by a signal handler) — then the run
+    raises RunInterrupted. The run resumes from ``state.step`` (restored state).
+    """
 
     def __init__(self, model: Model, control: Control, *, output_every: int = 100,
                  on_output: Callable[[ExplicitSolver, ElementFields], None] | None = None,
                  time_step_s: float | None = None, energy_growth_limit: float = 1.5,
-                 energy_floor_J: float | None = None, stages: list[Stage] | None = None):
+                 energy_floor_J: float | None = None, stages: list[Stage] | None = None,
+                 diagnostics: Diagnostics | None = None):
         self.model = model
         self.control = control
         self.stages = list(stages or [])
@@ -149,6 +224,19 @@ class ExplicitSolver:
         self.stats = RunStats()
         self.energy_growth_limit = energy_growth_limit
         self._energy_floor = energy_floor_J
+        self.diagnostics = diagnostics or Diagnostics()
+        self.checkpointer: Callable[[ExplicitSolver, str], object] | None = None
+        self.checkpoint_steps: set[int] = set()
+        self.checkpoint_every_s: float | None = None
+        self.stop_signal: int | None = None
+        """Set (to the signal number) by a signal handler: checkpoint and stop."""
+        self.last_good_step = -1
+        """Start step of the last output step that passed the health checks."""
+        self.last_good_time_s = 0.0
+        self.last_good_x = model.node_X.copy()
+        """Positions [m] [n, 3] at that step's start."""
+        self.last_good_fields = ElementFields.allocate(model.element_count)
+        self._quality = np.zeros(model.element_count)
         self._affine = np.eye(3)
         self._initial_J = 0.0
         self._law = model.law_args()
@@ -213,6 +301,7 @@ class ExplicitSolver:
         t_n = s.time_s
         work_before = s.external_work_J
         np.copyto(s.scratch_v, s.node_v)
+        np.copyto(s.scratch_x, s.node_x)
         self.advance()
         for stage in self.stages:
             stage.after_advance(self)
@@ -237,65 +326,210 @@ class ExplicitSolver:
         sample.initial_J = self._initial_J
         self.stats.energies.append(sample)
         self._check(sample, t_n)
+        self._keep_last_good(t_n)
         if self.on_output is not None:
             self.on_output(self, self.fields)
         return sample
 
+    def _keep_last_good(self, t_n: float) -> None:
+        """Copy the positions (at t_n) and fields that just passed the checks."""
+        self.last_good_step = self.state.step - 1
+        self.last_good_time_s = t_n
+        np.copyto(self.last_good_x, self.state.scratch_x)
+        for name in ("shear_rad", "strain", "damage", "directions", "stored_J",
+                     "hourglass_J"):
+            np.copyto(getattr(self.last_good_fields, name), getattr(self.fields, name))
+
+    # -- health checks ------------------------------------------------------------------
+    def _node_words(self, node: int) -> str:
+        d = self.diagnostics
+        if d.describe_node is not None:
+            return d.describe_node(node)
+        x = self.model.node_X[node] * 1e3
+        return f"node {node} (reference position {x[0]:.1f}, {x[1]:.1f}, {x[2]:.1f} mm)"
+
+    def _element_words(self, elem: int) -> str:
+        d = self.diagnostics
+        if d.describe_element is not None:
+            return d.describe_element(elem)
+        x = self.model.node_X[self.model.elem_nodes[elem]].mean(axis=0) * 1e3
+        return f"element {elem} (reference centre {x[0]:.1f}, {x[1]:.1f} mm)"
+
+    def _step_remedy(self) -> tuple[str, str]:
+        """(likely cause, remedy) of a blow-up, from how the step was chosen."""
+        m = self.model
+        stable = float(m.elem_critical_step_s.min())
+        if self.dt > stable:
+            return (f"the time step {self.dt:.3g} s exceeds the stability limit "
+                    f"{stable:.3g} s (time-step safety factor {self.dt / stable:.3g} > 1)",
+                    "lower numerics.time_step_safety to 0.9 or less")
+        return ("strong local distortion or contact impact (the step is within the "
+                f"stability estimate: {self.dt / stable:.2f} of it)",
+                "lower numerics.time_step_safety (e.g. to 0.5), slow the process down "
+                "(process.punch_time_ms) or refine the mesh where it fails")
+
+    def _unstable(self, problem: str, t_n: float, where: str, cause: str = "",
+                  remedy: str = "") -> SimulationUnstable:
+        if not cause:
+            cause, remedy = self._step_remedy()
+        return SimulationUnstable(problem, self.state.step - 1, t_n, where=where,
+                                  cause=cause, remedy=remedy)
+
     def _check(self, e: EnergySample, t_n: float) -> None:
-        s = self.state
-        values = (e.kinetic_J, e.stored_J, e.hourglass_J, e.external_J)
+        s, m, d = self.state, self.model, self.diagnostics
+        bad_node = int(first_non_finite_node(s.node_x, s.node_v))
+        if bad_node >= 0:
+            raise self._unstable("non-finite positions or velocities: the solution "
+                                 "diverged", t_n, self._node_words(bad_node))
+        values = (e.kinetic_J, e.stored_J, e.hourglass_J, e.external_J, e.contact_J,
+                  e.tool_work_J)
         if not all(np.isfinite(v) for v in values):
-            raise SimulationUnstable("non-finite energies: the solution diverged (time "
-                                     "step too large?)", s.step, t_n)
+            raise self._unstable("non-finite energies: the solution diverged", t_n,
+                                 "the energy account")
+        node, speed = fastest_node(s.node_v, m.node_free)
+        fastest = (f"fastest at {self._node_words(int(node))}, {speed:.3g} m/s"
+                   if node >= 0 else "the energy account")
+        if d.speed_limit_m_per_s is not None:
+            if speed > d.speed_limit_m_per_s:
+                raise self._unstable(
+                    f"runaway kinetic energy: a node moves at {speed:.3g} m/s (limit "
+                    f"{d.speed_limit_m_per_s:g} m/s)", t_n, self._node_words(int(node)))
         total = e.kinetic_J + e.internal_J + e.hourglass_J
         floor = self._energy_floor if self._energy_floor is not None else 1e-9
         if total > self.energy_growth_limit * abs(e.input_J) + floor:
-            raise SimulationUnstable(
+            raise self._unstable(
                 f"the model holds {total:.3g} J but only {e.input_J:.3g} J were put in: "
-                "energy is being created numerically (time step above the stability "
-                "limit?)", s.step, t_n)
+                "energy is being created numerically", t_n, fastest)
+        if d.balance_limit_percent is not None:
+            scale = max(abs(e.input_J), total + e.viscous_J + e.contact_J)
+            if scale > d.balance_floor_J and e.balance_error_percent > d.balance_limit_percent:
+                raise self._unstable(
+                    f"energy balance error {e.balance_error_percent:.3g} % above the limit "
+                    f"of {d.balance_limit_percent:g} %", t_n, fastest)
         if np.any(s.elem_flag & FLAG_COLLAPSED):
             bad = int(np.argmax(s.elem_flag & FLAG_COLLAPSED))
-            raise SimulationUnstable(f"element {bad} collapsed (yarns parallel)", s.step,
-                                     t_n)
+            raise self._unstable("an element collapsed (its yarns became parallel)", t_n,
+                                 self._element_words(bad))
+        element_corner_quality(s.scratch_x, m.elem_nodes, m.elem_area0, self._quality)
+        worst = int(np.argmin(self._quality))
+        if self._quality[worst] <= 0.0:
+            raise self._unstable("an element folded through itself (a corner Jacobian "
+                                 f"of {self._quality[worst]:.3g} of its reference area)",
+                                 t_n, self._element_words(worst))
+
+    # -- the time loop ------------------------------------------------------------------
+    def output_schedule(self, n_steps: int) -> list[int]:
+        """Output steps of a run of ``n_steps``: step 0, then every ``output_every`` steps
+        counted from the previous output step, each extra output step, and the last."""
+        extra = sorted(k for k in self.extra_output_steps if 0 <= k < n_steps)
+        steps, done, j = [], 0, 0
+        while done < n_steps:
+            steps.append(done)
+            done += 1
+            nxt = min(done + self.output_every - 1, n_steps - 1)
+            while j < len(extra) and extra[j] < done:
+                j += 1
+            if j < len(extra):
+                nxt = min(nxt, extra[j])
+            done = max(nxt, done)
+        return steps
+
+    def checkpoint_now(self, reason: str):
+        """Call the checkpointer (if any) at this step boundary; returns its result."""
+        if self.checkpointer is None:
+            return None
+        path = self.checkpointer(self, reason)
+        self._last_checkpoint = time.perf_counter()
+        return path
 
     def run(self, progress: bool = True, description: str = "simulating") -> RunStats:
-        """Advance through the control's duration; returns the run statistics.
-
-        Output steps fall on step 0, every ``output_every`` steps and the last step.
-        """
+        """Advance from ``state.step`` (0, or a restored step) to the end of the
+        control's duration; returns the run statistics."""
         n_steps = self.step_count
-        start = time.perf_counter()
-        bar = _Progress(n_steps, description) if progress else None
+        outputs = set(self.output_schedule(n_steps))
+        start = self._last_checkpoint = time.perf_counter()
+        k = self.state.step
+        bar = _Progress(n_steps, description, k) if progress else None
         try:
-            done = 0
-            extra = sorted(self.extra_output_steps)
-            while done < n_steps:
-                self.output_step()
-                done += 1
-                chunk = min(self.output_every - 1, n_steps - done - 1)
-                # stop the chunk at the next requested output step
-                pending = [k for k in extra if k >= done]
-                if pending:
-                    chunk = min(chunk, pending[0] - done)
-                for _ in range(chunk):
+            while k < n_steps:
+                if k in outputs:
+                    self.output_step()
+                    if bar is not None:
+                        bar.update(k + 1, self.state.time_s, self.stats.energies[-1])
+                    if k in self.checkpoint_steps or (
+                            self.checkpoint_every_s is not None and time.perf_counter()
+                            - self._last_checkpoint >= self.checkpoint_every_s):
+                        self._add_wall(start)
+                        start = time.perf_counter()
+                        self.checkpoint_now("frame" if k in self.checkpoint_steps
+                                            else "periodic")
+                else:
                     self.step()
-                done += max(chunk, 0)
-                if bar is not None:
-                    bar.update(done, self.state.time_s, self.stats.energies[-1])
+                k += 1
+                if self.stop_signal is not None:
+                    self._add_wall(start)
+                    start = time.perf_counter()
+                    path = self.checkpoint_now("signal")
+                    raise RunInterrupted(self.stop_signal, self.state.step,
+                                         self.state.time_s, path)
         finally:
             if bar is not None:
                 bar.close()
         self.stats.steps = n_steps
-        self.stats.wall_s = self.stats.loop_wall_s = time.perf_counter() - start
+        self._add_wall(start)
         return self.stats
+
+    def _add_wall(self, since: float) -> None:
+        spent = time.perf_counter() - since
+        self.stats.wall_s += spent
+        self.stats.loop_wall_s += spent
+
+    # -- checkpoint content ---------------------------------------------------------------
+    STATE_ARRAYS = ("node_x", "node_v", "node_force", "node_ext_force", "node_ext_work",
+                    "corner_force", "elem_gamma_max", "elem_dissipation",
+                    "elem_viscous_work", "elem_flag")
+
+    def checkpoint_data(self) -> tuple[dict[str, np.ndarray], dict]:
+        """(arrays, scalars) that restore() needs to continue bitwise."""
+        s = self.state
+        arrays = {f"state.{n}": getattr(s, n) for n in self.STATE_ARRAYS}
+        arrays["stats.energies"] = energies_to_array(self.stats.energies)
+        scalars = {"step": s.step, "time_s": s.time_s, "external_work_J": s.external_work_J,
+                   "initial_J": self._initial_J, "loop_wall_s": self.stats.loop_wall_s,
+                   "wall_s": self.stats.wall_s, "dt": self.dt}
+        return arrays, scalars
+
+    def restore(self, arrays: dict[str, np.ndarray], scalars: dict) -> None:
+        """Put back what checkpoint_data() returned (same model)."""
+        if scalars["dt"] != self.dt:
+            raise InputError(f"the checkpoint was written with a time step of "
+                             f"{scalars['dt']!r} s, this model has {self.dt!r} s")
+        s = self.state
+        for n in self.STATE_ARRAYS:
+            copy_into(getattr(s, n), arrays[f"state.{n}"], f"state.{n}")
+        s.step = int(scalars["step"])
+        s.time_s = float(scalars["time_s"])
+        s.external_work_J = float(scalars["external_work_J"])
+        self._initial_J = float(scalars["initial_J"])
+        self.stats.energies = energies_from_array(arrays["stats.energies"])
+        self.stats.loop_wall_s = float(scalars["loop_wall_s"])
+        self.stats.wall_s = float(scalars["wall_s"])
+
+
+def copy_into(target: np.ndarray, value: np.ndarray, name: str) -> None:
+    """Copy a checkpointed array into its preallocated place (shape and type checked)."""
+    value = np.asarray(value)
+    if value.shape != target.shape or value.dtype != target.dtype:
+        raise InputError(f"checkpoint array '{name}' has shape {value.shape} "
+                         f"({value.dtype}), expected {target.shape} ({target.dtype})")
+    np.copyto(target, value)
 
 
 class _Progress:
     """A rich progress bar: step, step rate, simulated time, kinetic/internal energy,
     ETA."""
 
-    def __init__(self, total: int, description: str):
+    def __init__(self, total: int, description: str, initial: int = 0):
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -312,7 +546,8 @@ class _Progress:
             TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), transient=False)
         self._progress.start()
         self._task = self._progress.add_task(description, total=total, t_ms=0.0, ratio="-",
-                                             rate="-")
+                                             rate="-", completed=initial)
+        self._initial = initial
         self._last = 0.0
         self._start = time.perf_counter()
 
@@ -323,7 +558,8 @@ class _Progress:
         self._last = now
         ratio = (f"{100 * energy.kinetic_J / energy.internal_J:.2f} %"
                  if energy.internal_J > 0 else "-")
-        rate = f"{done / (now - self._start):,.0f}" if now > self._start else "-"
+        rate = (f"{(done - self._initial) / (now - self._start):,.0f}" if now > self._start
+                else "-")
         self._progress.update(self._task, completed=done, t_ms=1e3 * time_s, ratio=ratio,
                               rate=rate)
 

@@ -38,6 +38,8 @@ class State:
     external_work_J: float = 0.0
     scratch_v: np.ndarray = field(default=None)
     """Copy of the velocities before an output step [m/s], shape [n, 3]."""
+    scratch_x: np.ndarray = field(default=None)
+    """Copy of the positions at an output step's start [m], shape [n, 3]."""
 
     @classmethod
     def initial(cls, model: Model) -> State:
@@ -48,7 +50,7 @@ class State:
                    corner_force=np.zeros((m, 4, 3)), elem_gamma_max=np.zeros(m),
                    elem_dissipation=np.zeros(m), elem_viscous_work=np.zeros(m),
                    elem_flag=np.zeros(m, dtype=np.int64),
-                   scratch_v=np.zeros((n, 3)))
+                   scratch_v=np.zeros((n, 3)), scratch_x=model.node_X.copy())
 
 
 @dataclass

@@ -10,22 +10,9 @@ from typer.testing import CliRunner
 
 from drapesim.cli import app
 
-CONFIG = """
-[mesh]
-element_size_mm = 20.0
-[blank]
-plies = 2
-[process]
-punch_stroke_mm = 10.0
-frames_mm = [5.0, 10.0]
-punch_time_ms = 8.0
-blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
-"""
 
-
-def test_form_writes_the_promised_outputs(tmp_path):
-    cfg = tmp_path / "tiny.toml"
-    cfg.write_text(CONFIG)
+def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
+    cfg = two_frame_forming_config
     out = tmp_path / "run"
     result = CliRunner().invoke(app, ["form", str(cfg), "--out", str(out), "--no-progress"])
     assert result.exit_code == 0, result.output

@@ -135,6 +135,11 @@ class ToolContact(_ContactEnergies):
         self.damping_loss = np.zeros(n)
         self.penalty_energy = np.zeros(n)
 
+    STATE = ("distance", "normal", "friction_force", "normal_force", "force_z", "tool_work",
+             "friction_loss", "damping_loss", "penalty_energy")
+    """Arrays that carry over from step to step (stick forces, energy sums) or are read
+    after the step (forces): the checkpoint keeps all of them."""
+
     def apply(self, solver, offset_m: float, velocity_m_per_s: float, offset: float,
               alpha: float, damping: float) -> None:
         s, m = solver.state, solver.model
@@ -187,6 +192,12 @@ class PlyPlyContact(_ContactEnergies):
         self.cell_size = 1.5 * self.element_size_m
         self._steps_since = self.search_interval
         self.neighbours = element_neighbours(self.master_elem_nodes)
+
+    STATE = ("pair", "friction_force", "normal_force", "slave_force", "friction_loss",
+             "damping_loss", "penalty_energy")
+    """Arrays that carry over from step to step or are read after it. contact_elems and
+    master_force are rewritten by every step before they are read; the spatial hash by
+    every pairing."""
 
     def _pair(self, node_x: np.ndarray) -> None:
         element_centroids(node_x, self.master_elem_nodes, self.centroids)
@@ -275,6 +286,35 @@ class FormingStage:
                 + sum(p.held_J() for p in self.ply_pairs)
                 + 0.5 * self.platen_mass_kg * self.platen_v_m_per_s**2)
         return work, held
+
+    SCALARS = ("platen_z_m", "platen_v_m_per_s", "bhf_work_J", "_reaction_N")
+
+    def checkpoint_data(self) -> tuple[dict[str, np.ndarray], dict]:
+        """(arrays, scalars) of the contact and blank-holder state."""
+        arrays, scalars = {}, {n: getattr(self, n) for n in self.SCALARS}
+        for name, contact in self._contacts():
+            arrays.update({f"{name}.{a}": getattr(contact, a) for a in contact.STATE})
+            if isinstance(contact, PlyPlyContact):
+                scalars[f"{name}.steps_since"] = contact._steps_since
+        return arrays, scalars
+
+    def restore(self, arrays: dict[str, np.ndarray], scalars: dict) -> None:
+        from drapesim.solver import copy_into
+
+        for n in self.SCALARS:
+            setattr(self, n, float(scalars[n]))
+        for name, contact in self._contacts():
+            for a in contact.STATE:
+                copy_into(getattr(contact, a), arrays[f"{name}.{a}"], f"{name}.{a}")
+            if isinstance(contact, PlyPlyContact):
+                contact._steps_since = int(scalars[f"{name}.steps_since"])
+
+    def _contacts(self):
+        yield "punch", self.punch
+        yield "lower", self.lower
+        yield "upper", self.upper
+        for k, pair in enumerate(self.ply_pairs):
+            yield f"plyply{k}", pair
 
     def friction_dissipation_J(self) -> float:
         return (self.punch.friction_J() + self.lower.friction_J() + self.upper.friction_J()
@@ -526,21 +566,112 @@ class _Recorder:
                             "plies": plies})
 
 
+RUN_INPUTS = ("config.toml", "material.toml")
+FAILURE_NAME = "failure.json"
+
+
 def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -> dict:
     """Form the blank; write VTU/PVD per ply and frame, maps, histories and (last)
-    summary.json in ``out_dir``. Returns the summary."""
+    summary.json in ``out_dir``. Returns the summary.
+
+    Checkpoints go to ``out_dir/checkpoint.npz`` (config [checkpoint]); SIGINT or SIGTERM
+    writes one and raises RunInterrupted; ``resume(out_dir)`` continues from it.
+    """
+    from drapesim.io.results import prepare_out_dir
+
+    setup = build(config, fabric)  # geometry errors before anything is written
+    out = prepare_out_dir(out_dir)
+    # a folder reused for a new run must not keep a summary (it would look complete
+    # while the run is going) nor a checkpoint or failure report of the old one
+    from drapesim.checkpoint import CHECKPOINT_NAME
+
+    for name in ("summary.json", CHECKPOINT_NAME, FAILURE_NAME):
+        (out / name).unlink(missing_ok=True)
+    write_run_inputs(out, config, fabric)
+    return _execute(setup, out, progress=progress)
+
+
+def resume(out_dir, *, progress: bool = True) -> dict:
+    """Continue the interrupted run in ``out_dir`` from its checkpoint, with the
+    configuration and material it was started with; the results equal those of an
+    uninterrupted run (bitwise, same machine and thread count)."""
+    from pathlib import Path
+
+    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint
+    from drapesim.config import load_form_config
+    from drapesim.materials import load_material
+
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise InputError("not found (expected the folder of an interrupted drapesim form "
+                         "run)", path=out)
+    if (out / "summary.json").is_file() and not (out / CHECKPOINT_NAME).is_file():
+        raise InputError("this run is complete (summary.json written); nothing to resume",
+                         path=out)
+    arrays, meta = read_checkpoint(out / CHECKPOINT_NAME)
+    for name in RUN_INPUTS:
+        if not (out / name).is_file():
+            raise InputError(f"{name} of the run is missing (needed to resume)", path=out)
+    if _inputs_digest(out) != meta.get("inputs_sha256"):
+        raise InputError("config.toml or material.toml changed since the checkpoint was "
+                         "written; restore them or start a new run", path=out)
+    config, _ = load_form_config(out / "config.toml")
+    fabric = load_material(out / "material.toml")
+    (out / FAILURE_NAME).unlink(missing_ok=True)
+    return _execute(build(config, fabric), out, progress=progress,
+                    checkpoint=(arrays, meta))
+
+
+def _inputs_digest(out) -> str:
+    from drapesim.checkpoint import text_digest
+
+    return text_digest(*((out / n).read_text(encoding="utf-8") for n in RUN_INPUTS))
+
+
+def _describers(su: FormingSetup):
+    """Words for a node or element: ply and reference position (diagnostics)."""
+    m = su.model
+
+    def ply_of(index: int, ranges) -> int:
+        return next(k for k, (a, b) in enumerate(ranges) if a <= index < b) + 1
+
+    def node(i: int) -> str:
+        x = m.node_X[i] * 1e3
+        return (f"node {i} of ply {ply_of(i, su.ply_node_ranges)} (reference position "
+                f"x = {x[0]:.1f}, y = {x[1]:.1f} mm, {np.hypot(x[0], x[1]):.1f} mm from "
+                "the punch axis)")
+
+    def element(e: int) -> str:
+        x = m.node_X[m.elem_nodes[e]].mean(axis=0) * 1e3
+        return (f"element {e} of ply {ply_of(e, su.ply_element_ranges)} (reference centre "
+                f"x = {x[0]:.1f}, y = {x[1]:.1f} mm, {np.hypot(x[0], x[1]):.1f} mm from "
+                "the punch axis)")
+
+    return node, element
+
+
+def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
+    import signal
+    import threading
     import time
 
     import numba
 
-    from drapesim.io.results import prepare_out_dir, save_figure, write_json
+    from drapesim.checkpoint import CHECKPOINT_NAME, write_checkpoint
+    from drapesim.io.results import save_figure, write_json
     from drapesim.io.vtk import write_pvd
     from drapesim.post.maps import history_plot
-    from drapesim.solver import ExplicitSolver, HeldNodes, energy_ratio_maxima
+    from drapesim.solver import (
+        Diagnostics,
+        ExplicitSolver,
+        HeldNodes,
+        RunInterrupted,
+        SimulationUnstable,
+        energy_ratio_maxima,
+    )
 
     wall0 = time.perf_counter()
-    su = build(config, fabric)
-    out = prepare_out_dir(out_dir)
+    config, fabric = su.config, su.fabric
     m = su.model
     control = HeldNodes.of(m, [], su.motion.duration_s)
     n_steps = int(np.ceil(su.motion.duration_s / m.time_step_s - 1e-9))
@@ -549,10 +680,63 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
         k = int(round(su.motion.time_at(f_mm * 1e-3) / m.time_step_s))
         frame_steps[min(k, n_steps - 1)] = f_mm
     recorder = _Recorder(su, out, frame_steps, grids=ply_grids(su))
+    num = config.numerics
+    describe_node, describe_element = _describers(su)
+    diagnostics = Diagnostics(speed_limit_m_per_s=num.max_node_speed_m_per_s,
+                              balance_limit_percent=num.energy_balance_limit_percent,
+                              describe_node=describe_node,
+                              describe_element=describe_element)
     solver = ExplicitSolver(m, control, output_every=max(1, n_steps // 400),
-                            on_output=recorder, stages=[su.stage])
+                            on_output=recorder, stages=[su.stage], diagnostics=diagnostics)
     solver.extra_output_steps = set(frame_steps)
-    stats = solver.run(progress=progress, description="forming")
+    ck = config.checkpoint
+    if ck.at_frames:
+        solver.checkpoint_steps = set(frame_steps)
+    solver.checkpoint_every_s = 60.0 * ck.every_min if ck.every_min > 0 else None
+    inputs_sha = _inputs_digest(out)
+    earlier_wall_s = 0.0
+
+    def write(solver_, reason: str):
+        arrays, scalars = solver_.checkpoint_data()
+        stage_arrays, stage_scalars = su.stage.checkpoint_data()
+        arrays.update({f"stage.{k}": v for k, v in stage_arrays.items()})
+        arrays["recorder.rows"] = np.array([r[:5] for r in recorder.rows],
+                                           dtype=np.float64).reshape(-1, 5)
+        meta = {"kind": "hemisphere", "reason": reason, "inputs_sha256": inputs_sha,
+                "n_steps": n_steps, "elements": m.element_count, "nodes": m.node_count,
+                "threads": numba.get_num_threads(),
+                "punch_mm": su.motion.offset_m(solver_.state.time_s) * 1e3,
+                "solver": scalars, "stage": stage_scalars,
+                "recorder": {"frames": recorder.frames, "pvd": recorder.pvd},
+                "run_wall_s": earlier_wall_s + time.perf_counter() - wall0}
+        return write_checkpoint(out / CHECKPOINT_NAME, arrays, meta)
+
+    if checkpoint is not None:
+        arrays, meta = checkpoint
+        _restore(out, solver, su, recorder, arrays, meta, n_steps)
+        earlier_wall_s = float(meta["run_wall_s"])
+    solver.checkpointer = write
+    if checkpoint is None:
+        solver.checkpoint_now("start")  # a run that fails early still leaves one
+
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        def _stop(signum, _frame):
+            solver.stop_signal = signum
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, _stop)
+    try:
+        stats = solver.run(progress=progress, description="forming")
+    except SimulationUnstable as exc:
+        _write_failure(out, su, solver, exc)
+        raise
+    except RunInterrupted as exc:
+        exc.punch_mm = su.motion.offset_m(exc.time_s) * 1e3
+        raise
+    finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
 
     rows = recorder.rows
     punch = np.array([r[1] for r in rows])
@@ -581,11 +765,12 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
         "steps": stats.steps,
         "time_step_s": m.time_step_s,
         "punch_time_s": su.motion.duration_s - su.motion.clamp_s,
-        "wall_s": time.perf_counter() - wall0,
+        "wall_s": earlier_wall_s + time.perf_counter() - wall0,
         "ns_per_element_cycle": stats.ns_per_element_cycle(m.element_count),
         "threads": numba.get_num_threads(),
         "added_mass_percent": m.added_mass_percent,
         "material": fabric.name,
+        "resumed": checkpoint is not None,
         "energy": {
             **energy_ratio_maxima(energies, after),
             "friction_dissipation_J": su.stage.friction_dissipation_J(),
@@ -593,6 +778,77 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
         },
         "frames": recorder.frames,
     }
-    write_run_inputs(out, config, fabric)
     write_json(out / "summary.json", summary)
+    # the run is complete: its checkpoint is no longer needed
+    (out / CHECKPOINT_NAME).unlink(missing_ok=True)
     return summary
+
+
+def _restore(out, solver, su: FormingSetup, recorder: _Recorder, arrays, meta,
+             n_steps: int) -> None:
+    """Put a checkpoint back into a freshly built run (same config and material)."""
+    from drapesim.checkpoint import CHECKPOINT_NAME, require
+    from drapesim.solver import energies_from_array
+
+    path = out / CHECKPOINT_NAME
+    m = su.model
+    if meta.get("kind") != "hemisphere":
+        raise InputError(f"checkpoint of a '{meta.get('kind')}' run, expected a forming "
+                         "run", path=path)
+    if (meta.get("elements"), meta.get("nodes"), meta.get("n_steps")) != (
+            m.element_count, m.node_count, n_steps):
+        raise InputError("checkpoint does not match the model rebuilt from config.toml "
+                         f"({meta.get('elements')} elements, {meta.get('n_steps')} steps; "
+                         f"rebuilt: {m.element_count}, {n_steps})", path=path)
+    require(arrays, [f"state.{n}" for n in solver.STATE_ARRAYS] + ["stats.energies",
+                                                                   "recorder.rows"],
+            "solver", path)
+    stage_arrays = {k[len("stage."):]: v for k, v in arrays.items() if k.startswith("stage.")}
+    stage_names = [f"{name}.{a}" for name, c in su.stage._contacts() for a in c.STATE]
+    require(stage_arrays, stage_names, "contact", path)
+    solver.restore(arrays, meta["solver"])
+    su.stage.restore(stage_arrays, meta["stage"])
+    energies = energies_from_array(arrays["stats.energies"])
+    solver.stats.energies = energies
+    rows = arrays["recorder.rows"]
+    if rows.shape[0] != len(energies):
+        raise InputError("damaged checkpoint (histories of different lengths)", path=path)
+    recorder.rows = [(*(float(v) for v in row), e) for row, e in zip(rows, energies,
+                                                                       strict=True)]
+    recorder.frames = meta["recorder"]["frames"]
+    recorder.pvd = [tuple(p) for p in meta["recorder"]["pvd"]]
+
+
+def _write_failure(out, su: FormingSetup, solver, exc) -> None:
+    """After an instability: the last state that passed the checks as
+    last_good_ply<k>.vtu, and failure.json with the diagnostic (no summary.json)."""
+    from drapesim.checkpoint import CHECKPOINT_NAME
+    from drapesim.io.results import write_json
+    from drapesim.io.vtk import write_vtu
+
+    m = su.model
+    kept = []
+    if solver.last_good_step >= 0:
+        f = solver.last_good_fields
+        x = solver.last_good_x
+        for k, ((e0, e1), (n0, n1)) in enumerate(zip(su.ply_element_ranges,
+                                                     su.ply_node_ranges, strict=True)):
+            name = f"last_good_ply{k + 1}.vtu"
+            write_vtu(out / name, x[n0:n1], m.elem_nodes[e0:e1] - n0,
+                      {"shear_deg": np.degrees(f.shear_rad[e0:e1]),
+                       "fibre_strain_1": f.strain[e0:e1, 0],
+                       "fibre_strain_2": f.strain[e0:e1, 1],
+                       "stitch_damage": f.damage[e0:e1]},
+                      {"displacement_mm": (x[n0:n1] - m.node_X[n0:n1]) * 1e3})
+            kept.append(name)
+    if (out / CHECKPOINT_NAME).is_file():
+        kept.append(CHECKPOINT_NAME)
+    last_good = {"step": solver.last_good_step,
+                 "time_s": getattr(solver, "last_good_time_s", 0.0),
+                 "punch_mm": su.motion.offset_m(getattr(solver, "last_good_time_s", 0.0))
+                 * 1e3}
+    exc.kept = [str(out / k) for k in kept]
+    exc.last_good = last_good
+    exc.punch_mm = su.motion.offset_m(exc.time_s) * 1e3
+    write_json(out / FAILURE_NAME, {**exc.diagnostic(), "punch_mm": exc.punch_mm,
+                                    "last_good": last_good, "kept": kept})

@@ -1,0 +1,90 @@
+"""Checkpoint files: everything a run needs to continue bitwise, in one ``.npz``.
+
+The file holds named float/int arrays (the solver's state, the contact state, the
+histories) and one JSON document of scalars and bookkeeping (``meta.json``, stored as
+bytes). Arrays are saved without compression: a 1 mm forming run checkpoints some
+tens of MB, and writing must not stall the run. Writing is atomic (temporary name, then
+rename), so an interrupted write leaves the previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from drapesim.errors import InputError
+from drapesim.io.results import atomic_write
+
+CHECKPOINT_NAME = "checkpoint.npz"
+FORMAT_VERSION = 1
+_META = "meta.json"
+
+
+def text_digest(*texts: str) -> str:
+    """SHA-256 of the given texts (the run's config.toml and material.toml)."""
+    h = hashlib.sha256()
+    for t in texts:
+        h.update(t.encode("utf-8"))
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """Write arrays and the JSON-able ``meta`` atomically to ``path``."""
+    meta = {"format_version": FORMAT_VERSION, **meta}
+    payload = {name: np.ascontiguousarray(a) for name, a in arrays.items()}
+    if _META in payload:
+        raise ValueError(f"'{_META}' is reserved")
+    payload[_META] = np.frombuffer(json.dumps(meta, allow_nan=False).encode(), dtype=np.uint8)
+
+    def write(tmp: Path) -> None:
+        with tmp.open("wb") as fh:
+            np.savez(fh, **payload)
+
+    return atomic_write(Path(path), write)
+
+
+def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """(arrays, meta) of a checkpoint; a missing, damaged or foreign file raises
+    InputError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no checkpoint here (expected a folder of an interrupted "
+                         "drapesim form run)", path=path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"damaged checkpoint ({exc})", path=path) from None
+    raw = arrays.pop(_META, None)
+    try:
+        meta = json.loads(bytes(raw).decode()) if raw is not None else None
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        meta = None
+    if not isinstance(meta, dict):
+        raise InputError("damaged checkpoint (no readable meta.json)", path=path)
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise InputError(f"checkpoint format {meta.get('format_version')!r}, this drapesim "
+                         f"reads format {FORMAT_VERSION}", path=path)
+    return arrays, meta
+
+
+def prefixed(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {f"{prefix}.{k}": v for k, v in arrays.items()}
+
+
+def unprefixed(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    p = prefix + "."
+    return {k[len(p):]: v for k, v in arrays.items() if k.startswith(p)}
+
+
+def require(arrays: dict[str, np.ndarray], names, what: str, path: Path) -> None:
+    """Every name must be present (a checkpoint of another kind of run lacks some)."""
+    missing = [n for n in names if n not in arrays]
+    if missing:
+        raise InputError(f"checkpoint lacks {what} array(s) {', '.join(missing[:3])} "
+                         "(written by another kind of run?)", path=path)
