@@ -76,7 +76,9 @@ def _label(value) -> str:
 
 
 def run_variant(config_dict: dict, run_dir: str, numba_threads: int) -> dict:
-    """Dask task: one forming run (returns its summary, or raises)."""
+    """Dask task: one forming run (returns its summary, or raises). A variant whose
+    folder holds a checkpoint of the same configuration (an interrupted sweep)
+    continues from it instead of starting again."""
     import numba
 
     from drapesim.config import FormConfig
@@ -86,7 +88,10 @@ def run_variant(config_dict: dict, run_dir: str, numba_threads: int) -> dict:
     numba.set_num_threads(max(1, min(numba_threads, numba.config.NUMBA_NUM_THREADS)))
     cfg = FormConfig.model_validate(config_dict)
     material = cfg.material.file or cfg.material.name or DEFAULT_MATERIAL
-    return hemisphere.run(cfg, load_material(material), Path(run_dir), progress=False)
+    fabric = load_material(material)
+    if hemisphere.can_resume(cfg, fabric, Path(run_dir)):
+        return hemisphere.resume(run_dir, progress=False)
+    return hemisphere.run(cfg, fabric, Path(run_dir), progress=False)
 
 
 def headline(summary: dict) -> dict:

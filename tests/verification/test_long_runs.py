@@ -73,6 +73,17 @@ def test_sigint_writes_a_checkpoint_and_resume_equals_an_uninterrupted_run(
     assert not (cut / "summary.json").exists(), "an interrupted run must not look complete"
     assert not (cut / "ply1_10mm.vtu").exists(), "interrupted before the second frame"
 
+    # a sweep resumes such a variant only for the very same configuration
+    from drapesim.config import load_form_config, with_overrides
+    from drapesim.materials import load_material
+    from drapesim.scenarios.hemisphere import can_resume
+
+    config, _ = load_form_config(cfg)
+    fabric = load_material("fcim359")
+    assert can_resume(config, fabric, cut)
+    assert not can_resume(with_overrides(config, **{"process.friction_tool_fabric": 0.3}),
+                          fabric, cut)
+
     resumed = _form(["--resume", "cut"], tmp_path)
     out, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err
@@ -185,3 +196,29 @@ def test_nan_in_the_state_is_reported_with_the_node():
         s.run(progress=False)
     assert "non-finite" in info.value.problem
     assert info.value.where.startswith("node ")
+
+
+def test_a_stop_request_checkpoints_at_the_next_step_boundary_and_raises():
+    """What the SIGINT/SIGTERM handler does: set stop_signal; the loop then writes a
+    checkpoint (reason "signal") and raises RunInterrupted naming the signal."""
+    from drapesim.solver import RunInterrupted
+
+    model, (m, control), v0 = _vibrating_ply(seed=5)
+    control.duration_s = 1000 * model.time_step_s
+    s = ExplicitSolver(m, control, output_every=100)
+    s.state.node_v[:] = v0
+    written = []
+    s.checkpointer = lambda solver, reason: written.append((reason, solver.state.step)) \
+        or "ck.npz"
+
+    def request_stop(solver, _fields):
+        if solver.state.step > 300:
+            solver.stop_signal = signal.SIGTERM
+
+    s.on_output = request_stop
+    with pytest.raises(RunInterrupted) as info:
+        s.run(progress=False)
+    assert info.value.signal_name == "SIGTERM" and info.value.checkpoint == "ck.npz"
+    # requested during the output step 300 (the state is then at 301): stopped right
+    # after it, before step 301 runs
+    assert written == [("signal", 301)] and info.value.step == 301

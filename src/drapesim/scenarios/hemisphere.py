@@ -36,6 +36,11 @@ CLAMP_FRACTION = 0.05
 """Share of the run spent clamping (blank-holder force ramping up) before the punch moves."""
 
 
+RUN_INPUTS = ("config.toml", "material.toml")
+"""Inputs a forming run keeps beside its results (what resumes or reruns it)."""
+FAILURE_NAME = "failure.json"
+"""The diagnostic of a run stopped as unstable."""
+
 PUNCH_START_LEVEL = 0.05
 """Share of the stroke reached from rest before the punch speed grows with its travel."""
 PUNCH_STOP_LEVEL = 0.5
@@ -439,14 +444,10 @@ def shear_statistics(shear_deg: np.ndarray) -> dict:
 def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
     """config.toml (the resolved configuration: what reruns the case) and material.toml
     (the material as used) beside the results."""
-    import tomli_w
+    from drapesim.io.results import render_run_inputs, write_text
 
-    from drapesim.io.results import write_text
-    from drapesim.materials import fabric_to_toml
-
-    write_text(out / "config.toml", "# resolved configuration of this run (drapesim form)\n"
-               + tomli_w.dumps(config.model_dump(exclude_none=True)))
-    write_text(out / "material.toml", fabric_to_toml(fabric))
+    for name, text in zip(RUN_INPUTS, render_run_inputs(config, fabric), strict=True):
+        write_text(out / name, text)
 
 
 def ply_grids(setup: FormingSetup) -> list:
@@ -566,10 +567,6 @@ class _Recorder:
                             "plies": plies})
 
 
-RUN_INPUTS = ("config.toml", "material.toml")
-FAILURE_NAME = "failure.json"
-
-
 def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -> dict:
     """Form the blank; write VTU/PVD per ply and frame, maps, histories and (last)
     summary.json in ``out_dir``. Returns the summary.
@@ -620,6 +617,28 @@ def resume(out_dir, *, progress: bool = True) -> dict:
     (out / FAILURE_NAME).unlink(missing_ok=True)
     return _execute(build(config, fabric), out, progress=progress,
                     checkpoint=(arrays, meta))
+
+
+def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
+    """Whether ``out`` holds an unfinished run of exactly this config and material
+    (its checkpoint and inputs intact)."""
+    from pathlib import Path
+
+    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint
+    from drapesim.io.results import render_run_inputs
+
+    out = Path(out)
+    if (out / "summary.json").exists() or not (out / CHECKPOINT_NAME).is_file():
+        return False
+    try:
+        _, meta = read_checkpoint(out / CHECKPOINT_NAME)
+        on_disk = _inputs_digest(out)
+    except (InputError, OSError):
+        return False
+    from drapesim.checkpoint import text_digest
+
+    return on_disk == meta.get("inputs_sha256") == text_digest(
+        *render_run_inputs(config, fabric))
 
 
 def _inputs_digest(out) -> str:
