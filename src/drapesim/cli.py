@@ -9,23 +9,63 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+import typer.core
 from rich.console import Console
 
 from drapesim import __version__
 from drapesim.errors import InputError
 
-app = typer.Typer(
-    name="drapesim",
-    help="Forming simulation of dry engineering fabrics (bi-axial NCF with pillar stitch).",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
 _err = Console(stderr=True, highlight=False, soft_wrap=True)
 _out = Console(highlight=False, soft_wrap=True)
 
 EXIT_INPUT_ERROR = 2
 EXIT_UNSTABLE = 3
+
+
+class _OneLineErrors(typer.core.TyperGroup):
+    """Usage errors (unknown option, bad value, missing argument) as one line on stderr
+    with exit code 2, like every other input error of the tool (click's own display is a
+    usage block and a framed message)."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        # typer ≥ 0.26 parses with its own copy of click; older ones with click itself
+        click = getattr(typer.core, "_click", None)
+        if click is None:
+            import click
+
+        no_args_help = getattr(click.exceptions, "NoArgsIsHelpError", ())  # click ≥ 8.2
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False,
+                                **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False,
+                                **extra)
+        except no_args_help as exc:
+            _out.print(exc.ctx.get_help(), markup=False)
+            sys.exit(0)
+        except click.exceptions.UsageError as exc:
+            where = exc.ctx.command_path if exc.ctx is not None else "drapesim"
+            _err.print(f"error: {where}: {exc.format_message()} (see '{where} --help')",
+                       markup=False)
+            sys.exit(EXIT_INPUT_ERROR)
+        except click.exceptions.ClickException as exc:
+            _err.print(f"error: {exc.format_message()}", markup=False)
+            sys.exit(exc.exit_code)
+        except click.exceptions.Abort:
+            _err.print("aborted")
+            sys.exit(1)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+app = typer.Typer(
+    name="drapesim",
+    cls=_OneLineErrors,
+    help="Forming simulation of dry engineering fabrics (bi-axial NCF with pillar stitch).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
 
 
 def user_errors(func):

@@ -24,7 +24,14 @@ class InputError(Exception):
             where += ": "
         elif field is not None:
             where = f"field '{field}': "
-        super().__init__(where + message)
+        # one line whatever the input held: a key or cell with a line break is shown
+        # escaped (the message quotes what the user wrote)
+        text = where + message
+        for raw, shown in (("\r", "\\r"), ("\n", "\\n"), ("\x0b", "\\v"), ("\x0c", "\\f"),
+                           ("\x1c", "\\x1c"), ("\x1d", "\\x1d"), ("\x1e", "\\x1e"),
+                           ("\x85", "\\x85"), ("\u2028", "\\u2028"), ("\u2029", "\\u2029")):
+            text = text.replace(raw, shown)
+        super().__init__(text)
         self.path = path
         self.line = line
         self.field = field

@@ -135,8 +135,8 @@ def run_sweep(config, variations: list[Variation], out_dir, *, scheduler: str | 
     """Run every unfinished variant; write DIR/sweep.csv. Returns its rows."""
     from drapesim.io.results import prepare_out_dir, write_text
 
+    todo = variants(config, variations)  # every variant validated before anything is written
     out = prepare_out_dir(out_dir)
-    todo = variants(config, variations)
     rows, pending = {}, {}
     for v in todo:
         run_dir = out / v["folder"]

@@ -84,6 +84,14 @@ def test_sigint_writes_a_checkpoint_and_resume_equals_an_uninterrupted_run(
     assert not can_resume(with_overrides(config, **{"process.friction_tool_fabric": 0.3}),
                           fabric, cut)
 
+    # edited inputs are refused (the checkpoint belongs to the run they describe)
+    original = (cut / "config.toml").read_text()
+    (cut / "config.toml").write_text(original.replace("friction_tool_fabric = 0.23",
+                                                      "friction_tool_fabric = 0.3"))
+    r = CliRunner().invoke(app, ["form", "--resume", str(cut)])
+    assert r.exit_code == 2 and "changed since the checkpoint" in r.stderr
+    (cut / "config.toml").write_text(original)
+
     resumed = _form(["--resume", "cut"], tmp_path)
     out, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err
