@@ -212,6 +212,9 @@ CASES = {
                              ["meas.csv", "'abc' is not a number"]),
     "grid: duplicate point": (_grid(GOOD_GRID + "0,0,1.0,1.0,0.0\n"),
                               ["meas.csv", "0", "twice"]),
+    "grid: metres instead of mm": (_grid("row,col,x_mm,y_mm,z_mm\n" + "".join(
+        f"{r},{c},{0.01 * c:.3f},{0.01 * r:.3f},0.0\n" for r in range(5) for c in range(5))),
+        ["measured points span", "must be in mm"]),
     "grid: simulated file missing": (_args("compare-grid", "{tmp}/none.csv", "{tmp}/m.csv",
                                            "--out", "{tmp}/out"),
                                      ["none.csv", "not found"]),

@@ -14,9 +14,19 @@ from pathlib import Path
 
 from drapesim.errors import InputError
 
+# mkstemp creates files readable by their owner only; results get the permissions of a
+# file opened normally (0666 less the umask)
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
-def prepare_out_dir(out_dir: Path) -> Path:
-    """Create the output folder (and parents); a file in the way is an input error."""
+
+def prepare_out_dir(out_dir: Path, stale: tuple[str, ...] = ("summary.json",)) -> Path:
+    """Create the output folder (and parents); a file in the way is an input error.
+
+    A folder reused for a new run loses the ``stale`` files of the old one first — above
+    all its summary.json, which would make the folder look complete while the new run is
+    still writing.
+    """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("exists and is not a folder (expected an output folder)",
@@ -26,6 +36,8 @@ def prepare_out_dir(out_dir: Path) -> Path:
     except OSError as exc:
         raise InputError(f"cannot create output folder ({exc.strerror})",
                          path=out_dir) from None
+    for name in stale:
+        (out_dir / name).unlink(missing_ok=True)
     return out_dir
 
 
@@ -37,6 +49,7 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     tmp_path = Path(tmp)
     try:
         write(tmp_path)
+        os.chmod(tmp_path, 0o666 & ~_UMASK)
         os.replace(tmp_path, path)
     except BaseException:
         tmp_path.unlink(missing_ok=True)

@@ -159,6 +159,19 @@ class Comparison:
     density: tuple
 
 
+def _check_same_units(sim_mm: np.ndarray, meas_mm: np.ndarray) -> None:
+    """The common points must span similar sizes: a measured grid in metres (or inches)
+    instead of mm shows up as an extent off by a large factor."""
+    def extent(x):
+        return float(np.linalg.norm(x.max(axis=0) - x.min(axis=0)))
+
+    a, b = extent(sim_mm), extent(meas_mm)
+    if a > 0 and b > 0 and not 0.2 < b / a < 5.0:
+        raise InputError(f"the measured points span {b:.4g} mm where the same simulated "
+                         f"points span {a:.4g} mm (factor {b / a:.3g}); measured "
+                         "coordinates must be in mm (x_mm, y_mm, z_mm)")
+
+
 def compare(simulated: Grid, measured: list[Grid], *, register: bool = False) -> Comparison:
     """The comparison of spec §8 and the compare-grid summary."""
     meas = average_grids(measured)
@@ -168,6 +181,7 @@ def compare(simulated: Grid, measured: list[Grid], *, register: bool = False) ->
                          "common; check that both count rows along G1 and columns along G2 "
                          "from the blank corner")
     xs, xm = simulated.xyz_mm[i_sim], meas.xyz_mm[i_meas]
+    _check_same_units(xs, xm)
     if register:
         xm = rigid_registration(xm, xs)
         meas = Grid(meas.row, meas.col, meas.xyz_mm.copy())

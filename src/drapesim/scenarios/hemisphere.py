@@ -577,13 +577,10 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
     from drapesim.io.results import prepare_out_dir
 
     setup = build(config, fabric)  # geometry errors before anything is written
-    out = prepare_out_dir(out_dir)
-    # a folder reused for a new run must not keep a summary (it would look complete
-    # while the run is going) nor a checkpoint or failure report of the old one
     from drapesim.checkpoint import CHECKPOINT_NAME
 
-    for name in ("summary.json", CHECKPOINT_NAME, FAILURE_NAME):
-        (out / name).unlink(missing_ok=True)
+    # a new run in an old folder must not resume or report the old one
+    out = prepare_out_dir(out_dir, stale=("summary.json", CHECKPOINT_NAME, FAILURE_NAME))
     write_run_inputs(out, config, fabric)
     return _execute(setup, out, progress=progress)
 
@@ -671,6 +668,7 @@ def _describers(su: FormingSetup):
 
 def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     import signal
+    import sys
     import threading
     import time
 
@@ -741,7 +739,13 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     handlers = {}
     if threading.current_thread() is threading.main_thread():
         def _stop(signum, _frame):
+            # checkpoint at the next step boundary; a second Ctrl-C stops at once
+            # (the default handlers are back), leaving the last checkpoint as it was
             solver.stop_signal = signum
+            for sig_, old_ in handlers.items():
+                signal.signal(sig_, old_)
+            sys.stderr.write(f"\n{signal.Signals(signum).name}: writing a checkpoint at the "
+                             "next step (Ctrl-C again stops at once without one)\n")
 
         for sig in (signal.SIGINT, signal.SIGTERM):
             handlers[sig] = signal.signal(sig, _stop)
