@@ -111,6 +111,12 @@ def _resume_damaged_checkpoint(tmp: Path) -> list[str]:
     return ["form", "--resume", str(tmp / "run")]
 
 
+def _report_unfinished(tmp: Path) -> list[str]:
+    (tmp / "run").mkdir()
+    (tmp / "run" / "checkpoint.npz").write_bytes(b"")
+    return ["report", str(tmp / "run")]
+
+
 def _report_measured_bad_ply(tmp: Path) -> list[str]:
     (tmp / "run").mkdir()
     (tmp / "run" / "summary.json").write_text(
@@ -242,6 +248,8 @@ CASES = {
                                      ["--vary", "KEY=V1,V2"]),
     "option: report --ply": (_report_measured_bad_ply, ["--ply", "1..2"]),
     "option: report of no run": (_args("report", "{tmp}"), ["summary.json"]),
+    "option: report of an unfinished run": (_report_unfinished, ["unfinished",
+                                                                 "--resume"]),
     # --- resuming -----------------------------------------------------------------------
     "resume: with a config": (_args("form", "{tmp}/c.toml", "--resume", "{tmp}/run"),
                               ["--resume", "drop CONFIG"]),

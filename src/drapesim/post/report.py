@@ -53,6 +53,12 @@ def read_run(run_dir: Path) -> tuple[dict, dict, dict]:
         raise InputError("not a folder (expected the output folder of drapesim form)",
                          path=run_dir)
     if not summary_path.is_file():
+        if (run_dir / "failure.json").is_file():
+            raise InputError("this run stopped as unstable (see failure.json); no results "
+                             "to report", path=run_dir)
+        if (run_dir / "checkpoint.npz").is_file():
+            raise InputError("this run is unfinished; continue it with drapesim form "
+                             f"--resume {run_dir}", path=run_dir)
         raise InputError("no summary.json: not a finished forming run (drapesim form "
                          "writes it last)", path=run_dir)
     try:

@@ -866,10 +866,8 @@ def _write_failure(out, su: FormingSetup, solver, exc) -> None:
             kept.append(name)
     if (out / CHECKPOINT_NAME).is_file():
         kept.append(CHECKPOINT_NAME)
-    last_good = {"step": solver.last_good_step,
-                 "time_s": getattr(solver, "last_good_time_s", 0.0),
-                 "punch_mm": su.motion.offset_m(getattr(solver, "last_good_time_s", 0.0))
-                 * 1e3}
+    last_good = {"step": solver.last_good_step, "time_s": solver.last_good_time_s,
+                 "punch_mm": su.motion.offset_m(solver.last_good_time_s) * 1e3}
     exc.kept = [str(out / k) for k in kept]
     exc.last_good = last_good
     exc.punch_mm = su.motion.offset_m(exc.time_s) * 1e3
