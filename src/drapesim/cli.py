@@ -52,7 +52,7 @@ class _OneLineErrors(typer.core.TyperGroup):
         except click.exceptions.ClickException as exc:
             _err.print(f"error: {exc.format_message()}", markup=False)
             sys.exit(exc.exit_code)
-        except click.exceptions.Abort:
+        except typer.Abort:
             _err.print("aborted")
             sys.exit(1)
         sys.exit(code if isinstance(code, int) else 0)

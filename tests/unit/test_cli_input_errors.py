@@ -86,3 +86,13 @@ def test_real_process_prints_no_traceback(tmp_path):
 def test_version():
     result = CliRunner().invoke(app, ["--version"])
     assert result.exit_code == 0 and result.stdout.startswith("drapesim ")
+
+
+def test_output_cut_short_by_a_closed_pipe_prints_no_traceback():
+    """`drapesim material | head -1`: the reader goes away; no traceback follows."""
+    proc = subprocess.Popen([sys.executable, "-m", "drapesim", "material"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the command writes anything: its first write fails
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err
