@@ -599,7 +599,8 @@ def resume(out_dir, *, progress: bool = True) -> dict:
     if not out.is_dir():
         raise InputError("not found (expected the folder of an interrupted drapesim form "
                          "run)", path=out)
-    if (out / "summary.json").is_file() and not (out / CHECKPOINT_NAME).is_file():
+    if (out / "summary.json").is_file():
+        # (a checkpoint beside it is one the finished run did not get to delete)
         raise InputError("this run is complete (summary.json written); nothing to resume",
                          path=out)
     arrays, meta = read_checkpoint(out / CHECKPOINT_NAME)
