@@ -2,9 +2,10 @@
 
 The file holds named float/int arrays (the solver's state, the contact state, the
 histories) and one JSON document of scalars and bookkeeping (``meta.json``, stored as
-bytes). Arrays are saved without compression: a 1 mm forming run checkpoints some
-tens of MB, and writing must not stall the run. Writing is atomic (temporary name, then
-rename), so an interrupted write leaves the previous checkpoint intact.
+bytes). Arrays are saved without compression: a forming run checkpoints about 0.67 KB
+per element (≈ 120 MB at 1 mm), and writing must not stall the run. Writing is atomic
+(temporary name, then rename), so an interrupted write leaves the previous checkpoint
+intact.
 """
 
 from __future__ import annotations
@@ -71,15 +72,6 @@ def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
         raise InputError(f"checkpoint format {meta.get('format_version')!r}, this drapesim "
                          f"reads format {FORMAT_VERSION}", path=path)
     return arrays, meta
-
-
-def prefixed(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    return {f"{prefix}.{k}": v for k, v in arrays.items()}
-
-
-def unprefixed(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    p = prefix + "."
-    return {k[len(p):]: v for k, v in arrays.items() if k.startswith(p)}
 
 
 def require(arrays: dict[str, np.ndarray], names, what: str, path: Path) -> None:
