@@ -76,13 +76,3 @@ def save_figure(fig, path: Path, dpi: int = 130) -> Path:
     finally:
         plt.close(fig)
 
-
-def render_run_inputs(config, fabric) -> tuple[str, str]:
-    """Texts of a forming run's config.toml (the resolved configuration: what reruns
-    the case) and material.toml (the material as used)."""
-    import tomli_w
-
-    from drapesim.materials import fabric_to_toml
-
-    return ("# resolved configuration of this run (drapesim form)\n"
-            + tomli_w.dumps(config.model_dump(exclude_none=True)), fabric_to_toml(fabric))

@@ -441,10 +441,20 @@ def shear_statistics(shear_deg: np.ndarray) -> dict:
             "p75": float(p[3]), "p95": float(p[4])}
 
 
+def render_run_inputs(config: FormConfig, fabric: Fabric) -> tuple[str, str]:
+    """Texts of config.toml (the resolved configuration: what reruns the case) and
+    material.toml (the material as used), in the order of RUN_INPUTS."""
+    import tomli_w
+
+    from drapesim.materials import fabric_to_toml
+
+    return ("# resolved configuration of this run (drapesim form)\n"
+            + tomli_w.dumps(config.model_dump(exclude_none=True)), fabric_to_toml(fabric))
+
+
 def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
-    """config.toml (the resolved configuration: what reruns the case) and material.toml
-    (the material as used) beside the results."""
-    from drapesim.io.results import render_run_inputs, write_text
+    """The run's inputs (render_run_inputs) beside its results."""
+    from drapesim.io.results import write_text
 
     for name, text in zip(RUN_INPUTS, render_run_inputs(config, fabric), strict=True):
         write_text(out / name, text)
@@ -622,8 +632,7 @@ def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
     (its checkpoint and inputs intact)."""
     from pathlib import Path
 
-    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint
-    from drapesim.io.results import render_run_inputs
+    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint, text_digest
 
     out = Path(out)
     if (out / "summary.json").exists() or not (out / CHECKPOINT_NAME).is_file():
@@ -633,8 +642,6 @@ def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
         on_disk = _inputs_digest(out)
     except (InputError, OSError):
         return False
-    from drapesim.checkpoint import text_digest
-
     return on_disk == meta.get("inputs_sha256") == text_digest(
         *render_run_inputs(config, fabric))
 
