@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from drapesim.kernels.contact import rigid_contact
-from drapesim.kernels.plyply import element_neighbours, plyply_contact, scatter_plyply
+from drapesim.kernels.plyply import (
+    EDGE_REACH,
+    MAX_ACTIVE,
+    _closest_on_element,
+    _project,
+    element_neighbours,
+    plyply_contact,
+    scatter_plyply,
+)
 from drapesim.tools import HoledPlaten
 
 DT = 1e-7
@@ -69,7 +77,8 @@ def _pair(x, side=1.0, mu=0.0, v=None):
     nb = element_neighbours(elem)
     n = len(x)
     out = dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
-               ce=np.zeros((1, 4), dtype=np.int64), mf=np.zeros((1, 4, 4, 3)),
+               ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
+               mf=np.zeros((1, MAX_ACTIVE, 4, 3)),
                loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
     plyply_contact(np.array([4]), out["pair"], elem, nb, np.asarray(x, float),
                    np.zeros((n, 3)) if v is None else v, np.full(n, MASS), side, 0.4e-3,
@@ -115,16 +124,23 @@ def test_element_neighbours_of_a_grid():
     np.testing.assert_array_equal(nb[3], [-1, 2, -1, 1, 0, -1, -1, -1])
 
 
-def _grid_pair(x, slave_index, side=1.0):
-    """Penalty energy and nodal forces of one slave against a 2×2-element master grid
-    (nodes 0–8, row by row), starting from element 0."""
-    nid = lambda i, j: j * 3 + i  # noqa: E731
-    elem = np.array([[nid(i, j), nid(i + 1, j), nid(i + 1, j + 1), nid(i, j + 1)]
-                     for j in range(2) for i in range(2)])
+def _grid_elements(cells):
+    """Quads of a cells × cells master grid, nodes numbered row by row (x fastest)."""
+    nid = lambda i, j: j * (cells + 1) + i  # noqa: E731
+    return np.array([[nid(i, j), nid(i + 1, j), nid(i + 1, j + 1), nid(i, j + 1)]
+                     for j in range(cells) for i in range(cells)])
+
+
+def _grid_pair(x, slave_index, side=1.0, cells=2, start=0):
+    """Penalty energy and nodal forces of one slave against a cells × cells master grid
+    (nodes row by row), starting from element ``start``; also the element it ends
+    paired with."""
+    elem = _grid_elements(cells)
     nb = element_neighbours(elem)
     n = len(x)
-    out = dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
-               ce=np.zeros((1, 4), dtype=np.int64), mf=np.zeros((1, 4, 4, 3)),
+    out = dict(pair=np.array([start]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
+               ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
+               mf=np.zeros((1, MAX_ACTIVE, 4, 3)),
                loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
     plyply_contact(np.array([slave_index]), out["pair"], elem, nb, np.asarray(x, float),
                    np.zeros((n, 3)), np.full(n, MASS), side, 0.4e-3, 0.1, 0.0, 0.0, DT,
@@ -132,7 +148,7 @@ def _grid_pair(x, slave_index, side=1.0):
                    out["damp"], out["pen"])
     f = np.zeros((n, 3))
     scatter_plyply(np.array([slave_index]), elem, out["sf"], out["ce"], out["mf"], f)
-    return out["pen"][0], f
+    return out["pen"][0], f, int(out["pair"][0])
 
 
 def _valley(slave_xy, height_mm=0.36):
@@ -151,7 +167,7 @@ def test_plyply_force_is_gradient_in_a_valley(slave_xy):
     # near the fold the slave penetrates both faces: both push, and the forces on all
     # nodes are still the exact gradient of the summed penalty energy
     x = _valley(slave_xy)
-    energy, force = _grid_pair(x, 9)
+    energy, force, _ = _grid_pair(x, 9)
     assert energy > 0
     h = 1e-10
     grad = np.zeros_like(x)
@@ -180,3 +196,77 @@ def test_plyply_energy_is_continuous_across_the_fold():
     coarse, fine = largest_step(401), largest_step(3201)
     assert fine < 0.2 * coarse
     assert fine < 0.01
+
+
+# A 5×5-element patch of ply 1 (3 mm elements, nodes row by row, 6 × 6) where it folds
+# over the die fillet, and a node of ply 2 touching it (last row), in mm, relative to the
+# patch centre: the state of the 3 mm reference run at 48 mm punch travel, rounded to
+# 0.1 µm. The node penetrates the centre element (12) while lying over two others
+# (13, 18) that a global pairing may choose; with a candidate set that depended on the
+# paired element, it felt the contact from 12 and none from 13 or 18, and the run gained
+# energy each time a re-pairing changed its partner.
+FOLD_PATCH_MM = np.array([
+    [-3.2196, -3.7690, -2.7246],
+    [-3.9439, -1.0180, -3.6831],
+    [-2.7151, 1.0383, -5.4881],
+    [-3.3831, 3.9312, -5.9274],
+    [-1.8650, 5.4027, -8.0567],
+    [-3.2601, 7.9471, -7.2963],
+    [-2.1934, -4.2152, 0.0769],
+    [-3.4568, -1.6149, -0.7734],
+    [-2.0240, 0.2108, -2.6895],
+    [-2.9591, 3.0380, -3.0931],
+    [-1.4748, 4.5693, -5.2029],
+    [-2.6663, 7.2160, -4.4419],
+    [-0.3651, -5.1490, 2.3087],
+    [-2.3386, -2.9430, 1.7066],
+    [-1.2819, -0.6048, 0.1151],
+    [-2.7486, 1.9995, -0.2772],
+    [-1.4571, 3.7998, -2.3022],
+    [-2.2091, 6.5951, -1.5319],
+    [2.3799, -6.1118, 3.1389],
+    [-0.1022, -4.4142, 3.1463],
+    [0.5101, -1.5727, 2.3646],
+    [-1.8318, 0.3065, 2.0623],
+    [-0.9029, 2.6563, 0.4134],
+    [-1.5449, 5.4767, 1.1749],
+    [5.2099, -7.0824, 3.1379],
+    [2.7453, -5.3843, 3.1379],
+    [3.2809, -2.4391, 3.1442],
+    [0.6969, -0.9027, 3.1821],
+    [1.3343, 1.8885, 2.2523],
+    [0.5598, 4.6321, 3.1503],
+    [8.1004, -7.8665, 3.1345],
+    [5.6482, -6.1578, 3.1379],
+    [6.1656, -3.2224, 3.1379],
+    [3.6055, -1.6802, 3.1393],
+    [4.1447, 1.2617, 3.1416],
+    [3.5619, 4.1784, 3.2846],
+    [-1.3263, 0.6134, 1.3435]
+])
+
+
+def test_plyply_force_does_not_depend_on_the_pairing():
+    x = FOLD_PATCH_MM * 1e-3
+    slave = len(x) - 1
+    offset = 0.4e-3
+    elem = _grid_elements(5)
+    starts = []
+    for e in range(len(elem)):
+        # the elements a global pairing could choose: the node projects into or near
+        # them and lies within twice the contact distance, on the slaves' side
+        xi, eta, *_ = _project(x, elem, e, *x[slave])
+        if abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH:
+            continue
+        *_, d = _closest_on_element(x, elem, e, *x[slave], xi, eta, 1.0)
+        if 0.0 < d < 2 * offset:
+            starts.append(e)
+    assert starts == [12, 13, 18]
+    results = [_grid_pair(x, slave, cells=5, start=e) for e in starts]
+    energy, force, paired = results[0]
+    assert energy > 0
+    for e, (energy_e, force_e, paired_e) in zip(starts, results, strict=True):
+        assert energy_e == pytest.approx(energy, rel=1e-12), e
+        np.testing.assert_allclose(force_e, force, rtol=1e-12,
+                                   atol=1e-12 * np.abs(force).max())
+        assert paired_e == 12

@@ -3,12 +3,13 @@
 Pairing (every few hundred steps; the plies slide slowly relative to a step): master
 element centroids are binned in a hashed uniform grid; each slave node takes the element
 nearby whose distance to it is closest to the contact distance. Per step, the slave
-walks across edges to the element it lies over, and that element and the ones across
-its near edges and corner each push it with their own penalty on its true distance to
-their bilinear patch (the sum is smooth; see plyply_contact); friction acts through the
-element penetrated most. Reactions go to the elements' nodes with the bilinear weights.
-The bilinear patches of neighbouring elements share their edges, so the surface has no
-holes a node could slip through (element-wise plane patches would leave some at nodes).
+walks across edges to the element it lies over, and every element of the 3×3 ring
+around that one within the contact distance pushes it with its own penalty on its true
+distance to the element's bilinear patch (the sum is smooth and does not depend on the
+pairing; see plyply_contact); friction acts through the element penetrated most.
+Reactions go to the elements' nodes with the bilinear weights. The bilinear patches of
+neighbouring elements share their edges, so the surface has no holes a node could slip
+through (element-wise plane patches would leave some at nodes).
 
 Race-free: the contact kernel writes per slave; the reactions are scattered serially in
 slave order.
@@ -301,6 +302,8 @@ def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, se
                             node_x, master_elem_nodes, e, x, y, z, xi, eta, side)
                         if d < 0.0 and (abs(xi) > 1.0 or abs(eta) > 1.0):
                             continue  # behind the plane beyond the edge: not this one
+                        if d < -contact_distance:
+                            continue  # a layer of a fold on the far side
                         ag = abs(d - contact_distance)
                         if ag < best_g or (ag == best_g and e < best):
                             best_g = ag
@@ -335,26 +338,42 @@ def element_neighbours(elem_nodes: np.ndarray) -> np.ndarray:
     return out
 
 
+RING = 9
+"""Candidates per slave: the element it lies over and its eight neighbours."""
+MAX_ACTIVE = 4
+"""Elements that may push one slave at once: the four around a mesh node are the most a
+smooth surface brings within the contact distance of a node."""
+
+
 @njit(cache=True, inline="always")
-def _candidate(master_neighbours, e, k, xi, eta):
-    """Slot k of the candidate set around element e for a node at (ξ, η) of e: 0 is e,
-    1 the element across the edge the node is nearer in ξ (when |ξ| > ½), 2 in η
-    (|η| > ½), 3 the diagonal one at that corner (both); −1 where none."""
+def _ring_element(master_neighbours, e, k):
+    """Element k of the 3×3 ring around e: 0 is e, 1–8 its edge and corner neighbours
+    (−1 where there is none)."""
     if k == 0:
         return e
-    if k == 1:
-        if abs(xi) <= 0.5:
-            return -1
-        return master_neighbours[e, 0] if xi > 0.0 else master_neighbours[e, 1]
-    if k == 2:
-        if abs(eta) <= 0.5:
-            return -1
-        return master_neighbours[e, 2] if eta > 0.0 else master_neighbours[e, 3]
-    if abs(xi) <= 0.5 or abs(eta) <= 0.5:
-        return -1
-    if xi > 0.0:
-        return master_neighbours[e, 6] if eta > 0.0 else master_neighbours[e, 5]
-    return master_neighbours[e, 7] if eta > 0.0 else master_neighbours[e, 4]
+    return master_neighbours[e, k - 1]
+
+
+@njit(cache=True, inline="always")
+def _beyond_reach(node_x, master_elem_nodes, c, sx, sy, sz, reach):
+    """True when (sx, sy, sz) is farther than ``reach`` (m) from the bounding box of
+    element c's corners. The bilinear patch lies inside that box, so the node then
+    cannot touch the element: a cheap test that spares the closest-point iteration."""
+    d2 = 0.0
+    for k in range(3):
+        v = node_x[master_elem_nodes[c, 0], k]
+        lo = v
+        hi = v
+        for a in range(1, 4):
+            v = node_x[master_elem_nodes[c, a], k]
+            lo = min(lo, v)
+            hi = max(hi, v)
+        q = sx if k == 0 else (sy if k == 1 else sz)
+        if q < lo:
+            d2 += (lo - q) * (lo - q)
+        elif q > hi:
+            d2 += (q - hi) * (q - hi)
+    return d2 >= reach * reach
 
 
 @njit(cache=True, inline="always")
@@ -376,29 +395,37 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
                    friction_loss, damping_loss, penalty_energy):
     """Per-slave contact forces against the master surface (N).
 
-    The slave's paired element e and, near its edges and corners, the elements across
-    them (``_candidate``) each act on the slave with their own penalty ½·k·p², p the
-    penetration of the contact distance ``offset`` (m) by the node's true distance to
-    that element's bilinear patch (to its closest boundary point beyond its edges). The
-    sum is continuous with a continuous gradient: in a valley between elements the force
-    turns smoothly instead of flipping from one face normal to the other (which makes the
-    node chatter and the time integration gain energy), and an element entering the set
-    at |ξ| = ½ is still far from the node. Friction (one stick force per slave, on the
-    Coulomb cone of the summed normal force) and its reaction act through the element
-    penetrated most.
+    Every element of the 3×3 ring around the element e the slave lies over (e and its
+    eight neighbours) that comes within the contact distance ``offset`` (m) acts on the
+    slave with its own penalty ½·k·p², p the penetration of ``offset`` by the node's true
+    distance to that element's bilinear patch (to its closest boundary point beyond its
+    edges). The sum is continuous with a continuous gradient: in a valley between
+    elements the force turns smoothly instead of flipping from one face normal to the
+    other (which makes the node chatter and the time integration gain energy). The set
+    is wide enough that the force is a function of the positions alone, whichever
+    element of the ring the slave is paired with: the elements that enter or leave the
+    ring when e changes lie a whole element away, out of reach. (A set chosen by where
+    the node lies within e changed with the pairing; on a 5 mm fillet meshed with 3 mm
+    elements, a slave whose pairing flipped between two elements gained or lost a
+    penetrating neighbour each time, and the run gained energy.) A bounding-box test
+    spares the closest-point iteration for elements out of reach. Friction (one stick
+    force per slave, on the Coulomb cone of the summed normal force) and its reaction act
+    through the element penetrated most.
 
-    Outputs: slave_force [s, 3]; contact_elems [s, 4] (the candidate elements, −1 none)
-    and master_force [s, 4, 4, 3] the reactions on their nodes; normal_force [s] (N).
-    ``side`` = +1 when the slaves lie on the side the master's normal (counter-clockwise
-    nodes) points to, −1 otherwise. ``master_neighbours`` [E, 8] from element_neighbours;
-    a node that slides off its element walks to the neighbour and ``pair`` [s] follows
-    the nearest element. State: friction_force [s, 3]. Accumulated: friction_loss,
-    damping_loss [s] (J); penalty_energy [s] (J, current)."""
+    Outputs: slave_force [s, 3]; contact_elems [s, MAX_ACTIVE] (the elements pushing
+    the slave, −1 unused) and master_force [s, MAX_ACTIVE, 4, 3] the reactions on their
+    nodes; normal_force [s] (N). ``side`` = +1 when the slaves lie on the side the
+    master's normal (counter-clockwise nodes) points to, −1 otherwise.
+    ``master_neighbours`` [E, 8] from element_neighbours; a node that slides off its
+    element walks to the neighbour and ``pair`` [s] follows the nearest element. More
+    than MAX_ACTIVE elements within reach (a crumpled master) keep the first found.
+    State: friction_force [s, 3]. Accumulated: friction_loss, damping_loss [s] (J);
+    penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
         e = pair[s]
         # master_force[s, j] is written (not zeroed) for the slots j that act; the
         # scatter reads only those
-        for j in range(4):
+        for j in range(MAX_ACTIVE):
             contact_elems[s, j] = -1
         for k in range(3):
             slave_force[s, k] = 0.0
@@ -447,11 +474,12 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         dom_p = 0.0
         dw0 = dw1 = dw2 = dw3 = 0.0
         dnx = dny = dnz = 0.0
-        for j in range(4):
-            c = _candidate(master_neighbours, e, j, xi, eta)
-            if c < 0:
+        slot = 0
+        for k in range(RING):
+            c = _ring_element(master_neighbours, e, k)
+            if c < 0 or _beyond_reach(node_x, master_elem_nodes, c, sx, sy, sz, offset):
                 continue
-            if j == 0:
+            if k == 0:
                 sxi = xi
                 seta = eta
             else:
@@ -465,12 +493,21 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
                 # beyond this element's edge and behind its plane: at a ridge that plane
                 # rises above the neighbour; it would see a penetration out of nothing
                 continue
-            if d < nearest:
-                nearest = d
+            if d < -offset:
+                # more than the contact distance behind the surface: the layer of a fold
+                # on the far side, not a surface the node has pushed into
+                continue
+            # pair with the element whose distance is closest to the contact distance,
+            # the rule of the global pairing, so that a pairing is not undone here
+            ag = abs(d - offset)
+            if ag < nearest:
+                nearest = ag
                 pair[s] = c
             p = offset - d
-            if p <= 0.0:
+            if p <= 0.0 or slot == MAX_ACTIVE:
                 continue
+            j = slot
+            slot += 1
             i0 = master_elem_nodes[c, 0]
             i1 = master_elem_nodes[c, 1]
             i2 = master_elem_nodes[c, 2]
@@ -552,7 +589,7 @@ def scatter_plyply(slave_nodes, master_elem_nodes, slave_force, contact_elems, m
         node_ext_force[n, 0] += slave_force[s, 0]
         node_ext_force[n, 1] += slave_force[s, 1]
         node_ext_force[n, 2] += slave_force[s, 2]
-        for j in range(4):
+        for j in range(MAX_ACTIVE):
             e = contact_elems[s, j]
             if e < 0:
                 continue

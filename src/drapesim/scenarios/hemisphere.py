@@ -20,6 +20,7 @@ from drapesim.config import FormConfig
 from drapesim.errors import InputError
 from drapesim.kernels.contact import rigid_contact
 from drapesim.kernels.plyply import (
+    MAX_ACTIVE,
     build_hash,
     element_centroids,
     element_neighbours,
@@ -182,8 +183,8 @@ class PlyPlyContact(_ContactEnergies):
         self.friction_force = np.zeros((ns, 3))
         self.normal_force = np.zeros(ns)
         self.slave_force = np.zeros((ns, 3))
-        self.contact_elems = np.full((ns, 4), -1, dtype=np.int64)
-        self.master_force = np.zeros((ns, 4, 4, 3))
+        self.contact_elems = np.full((ns, MAX_ACTIVE), -1, dtype=np.int64)
+        self.master_force = np.zeros((ns, MAX_ACTIVE, 4, 3))
         self.friction_loss = np.zeros(ns)
         self.damping_loss = np.zeros(ns)
         self.penalty_energy = np.zeros(ns)
