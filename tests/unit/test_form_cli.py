@@ -63,6 +63,25 @@ def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
         assert areas["macro_area_mm2"] == pytest.approx(element_mm2 * (codes == 2).sum())
         w = mesh.cell_data[f"wrinkling_strain_{face}"][0]
         assert (w <= 0).all()
+    # histories: one row per output step; the summary's energy figures are their maxima
+    # after the first 10 % of the stroke, and the punch reaches the stroke
+    import numpy as np
+
+    from drapesim.scenarios.hemisphere import HISTORY_COLUMNS
+
+    lines = (out / "history.csv").read_text().splitlines()
+    assert tuple(lines[0].split(",")) == HISTORY_COLUMNS
+    table = np.array([[float(v) if v else np.nan for v in line.split(",")]
+                      for line in lines[1:]])
+    col = {name: table[:, k] for k, name in enumerate(HISTORY_COLUMNS)}
+    assert np.all(np.diff(col["time_s"]) > 0)
+    assert col["punch_mm"][-1] == pytest.approx(10.0, abs=1e-3)
+    after = col["punch_mm"] >= 1.0
+    assert np.nanmax(col["kinetic_to_internal_percent"][after]) == pytest.approx(
+        s["energy"]["kinetic_to_internal_max_percent"], rel=1e-5)
+    assert col["balance_error_percent"][after].max() == pytest.approx(
+        s["energy"]["balance_error_percent"], rel=1e-5, abs=1e-9)
+    assert col["input_J"][-1] == pytest.approx(s["energy"]["input_J"], rel=1e-5)
 
 
 def test_form_refuses_a_punch_that_does_not_fit(tmp_path):

@@ -684,7 +684,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     import numba
 
     from drapesim.checkpoint import CHECKPOINT_NAME, write_checkpoint
-    from drapesim.io.results import save_figure, write_json
+    from drapesim.io.results import save_figure, write_json, write_text
     from drapesim.io.vtk import write_pvd
     from drapesim.post.maps import history_plot
     from drapesim.solver import (
@@ -789,6 +789,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
                                                                   for e in energies])},
         xlabel="punch displacement [mm]", ylabel="energy [J]", title="Energy account"),
         out / "energies.png")
+    write_text(out / "history.csv", history_csv(rows))
     write_pvd(out / "results.pvd", recorder.pvd)
     summary = {
         "element_size_mm": config.mesh.element_size_mm,
@@ -814,6 +815,29 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     # the run is complete: its checkpoint is no longer needed
     (out / CHECKPOINT_NAME).unlink(missing_ok=True)
     return summary
+
+
+HISTORY_COLUMNS = ("time_s", "punch_mm", "punch_force_N", "blank_holder_force_N",
+                   "platen_z_mm", "input_J", "internal_J", "kinetic_J", "hourglass_J",
+                   "viscous_J", "contact_J", "balance_error_percent",
+                   "kinetic_to_internal_percent")
+"""Columns of history.csv: one row per output step. The blank-holder force is the
+schedule's; platen_z_mm the force-controlled platen's travel from its start (+ up);
+kinetic_to_internal_percent is empty while the internal energy is zero."""
+
+
+def history_csv(rows) -> str:
+    """The run's histories (``_Recorder.rows``) as CSV text with HISTORY_COLUMNS."""
+    lines = [",".join(HISTORY_COLUMNS)]
+    for t, punch_mm, punch_N, bhf_N, platen_mm, e in rows:
+        ratio = f"{100.0 * e.kinetic_J / e.internal_J:.6g}" if e.internal_J > 0 else ""
+        lines.append(",".join([f"{t:.9g}", f"{punch_mm:.6g}", f"{punch_N:.6g}",
+                               f"{bhf_N:.6g}", f"{platen_mm:.6g}", f"{e.input_J:.6g}",
+                               f"{e.internal_J:.6g}", f"{e.kinetic_J:.6g}",
+                               f"{e.hourglass_J:.6g}", f"{e.viscous_J:.6g}",
+                               f"{e.contact_J:.6g}", f"{e.balance_error_percent:.6g}",
+                               ratio]))
+    return "\n".join(lines) + "\n"
 
 
 def _restore(out, solver, su: FormingSetup, recorder: _Recorder, arrays, meta,
