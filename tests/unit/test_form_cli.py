@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 
 import meshio
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from drapesim.cli import app
+from drapesim.scenarios.hemisphere import HISTORY_COLUMNS
 
 
 def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
@@ -65,10 +67,6 @@ def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
         assert (w <= 0).all()
     # histories: one row per output step; the summary's energy figures are their maxima
     # after the first 10 % of the stroke, and the punch reaches the stroke
-    import numpy as np
-
-    from drapesim.scenarios.hemisphere import HISTORY_COLUMNS
-
     lines = (out / "history.csv").read_text().splitlines()
     assert tuple(lines[0].split(",")) == HISTORY_COLUMNS
     table = np.array([[float(v) if v else np.nan for v in line.split(",")]

@@ -417,8 +417,9 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
     nodes; normal_force [s] (N). ``side`` = +1 when the slaves lie on the side the
     master's normal (counter-clockwise nodes) points to, −1 otherwise.
     ``master_neighbours`` [E, 8] from element_neighbours; a node that slides off its
-    element walks to the neighbour and ``pair`` [s] follows the nearest element. More
-    than MAX_ACTIVE elements within reach (a crumpled master) keep the first found.
+    element walks to the neighbour and ``pair`` [s] follows the element of the ring whose
+    distance is closest to the contact distance. More than MAX_ACTIVE elements within
+    reach (a crumpled master) keep the first found.
     State: friction_force [s, 3]. Accumulated: friction_loss, damping_loss [s] (J);
     penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
