@@ -9,9 +9,11 @@ from drapesim.kernels.contact import rigid_contact
 from drapesim.kernels.plyply import (
     EDGE_REACH,
     MAX_ACTIVE,
+    PATCH_WIDTH,
     _closest_on_element,
     _project,
     element_neighbours,
+    master_patches,
     plyply_contact,
     scatter_plyply,
 )
@@ -72,21 +74,29 @@ def test_contact_damping_never_pulls():
     assert a["ext"][0, 2] >= 0.0
 
 
+def _patches(x, elem):
+    patch = np.zeros((len(elem), PATCH_WIDTH))
+    master_patches(np.asarray(x, float), elem, patch)
+    return patch
+
+
 def _pair(x, side=1.0, mu=0.0, v=None):
     elem = np.array([[0, 1, 2, 3]])
     nb = element_neighbours(elem)
     n = len(x)
     out = dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
                ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
-               mf=np.zeros((1, MAX_ACTIVE, 4, 3)),
+               cf=np.zeros((1, MAX_ACTIVE, 3)), cw=np.zeros((1, MAX_ACTIVE, 4)),
                loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
-    plyply_contact(np.array([4]), out["pair"], elem, nb, np.asarray(x, float),
-                   np.zeros((n, 3)) if v is None else v, np.full(n, MASS), side, 0.4e-3,
-                   0.1, 0.0, mu, DT, out["ff"], out["fn"], out["sf"], out["ce"], out["mf"],
-                   out["loss"], out["damp"], out["pen"])
+    plyply_contact(np.array([4]), out["pair"], elem, nb, _patches(x, elem),
+                   np.asarray(x, float), np.zeros((n, 3)) if v is None else v,
+                   np.full(n, MASS), side, 0.4e-3, 0.1, 0.0, mu, DT, out["ff"], out["fn"],
+                   out["sf"], out["ce"], out["cf"], out["cw"], out["loss"], out["damp"],
+                   out["pen"])
     f = np.zeros((n, 3))
     f[4] = out["sf"][0]
-    scatter_plyply(np.array([4]), elem, out["sf"] * 0.0, out["ce"], out["mf"], f)
+    scatter_plyply(np.array([4]), elem, 0, 4, out["sf"] * 0.0, out["ce"], out["cf"],
+                   out["cw"], 2, f)
     return out["pen"][0], f
 
 
@@ -140,14 +150,15 @@ def _grid_pair(x, slave_index, side=1.0, cells=2, start=0):
     n = len(x)
     out = dict(pair=np.array([start]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
                ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
-               mf=np.zeros((1, MAX_ACTIVE, 4, 3)),
+               cf=np.zeros((1, MAX_ACTIVE, 3)), cw=np.zeros((1, MAX_ACTIVE, 4)),
                loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
-    plyply_contact(np.array([slave_index]), out["pair"], elem, nb, np.asarray(x, float),
-                   np.zeros((n, 3)), np.full(n, MASS), side, 0.4e-3, 0.1, 0.0, 0.0, DT,
-                   out["ff"], out["fn"], out["sf"], out["ce"], out["mf"], out["loss"],
-                   out["damp"], out["pen"])
+    plyply_contact(np.array([slave_index]), out["pair"], elem, nb, _patches(x, elem),
+                   np.asarray(x, float), np.zeros((n, 3)), np.full(n, MASS), side, 0.4e-3,
+                   0.1, 0.0, 0.0, DT, out["ff"], out["fn"], out["sf"], out["ce"], out["cf"],
+                   out["cw"], out["loss"], out["damp"], out["pen"])
     f = np.zeros((n, 3))
-    scatter_plyply(np.array([slave_index]), elem, out["sf"], out["ce"], out["mf"], f)
+    scatter_plyply(np.array([slave_index]), elem, 0, int(elem.max()) + 1, out["sf"],
+                   out["ce"], out["cf"], out["cw"], 3, f)
     return out["pen"][0], f, int(out["pair"][0])
 
 
@@ -251,14 +262,15 @@ def test_plyply_force_does_not_depend_on_the_pairing():
     slave = len(x) - 1
     offset = 0.4e-3
     elem = _grid_elements(5)
+    patch = _patches(x, elem)
     starts = []
     for e in range(len(elem)):
         # the elements a global pairing could choose: the node projects into or near
         # them and lies within twice the contact distance, on the slaves' side
-        xi, eta, *_ = _project(x, elem, e, *x[slave])
-        if abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH:
+        xi, eta, usable = _project(patch, e, *x[slave])
+        if not usable or abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH:
             continue
-        *_, d = _closest_on_element(x, elem, e, *x[slave], xi, eta, 1.0)
+        *_, d = _closest_on_element(patch, x, elem, e, *x[slave], xi, eta, 1.0)
         if 0.0 < d < 2 * offset:
             starts.append(e)
     assert starts == [12, 13, 18]

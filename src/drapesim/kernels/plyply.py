@@ -1,7 +1,7 @@
 """Ply–ply contact: nodes of one ply (slaves) against the element surface of another.
 
 Pairing (every few hundred steps; the plies slide slowly relative to a step): master
-element centroids are binned in a hashed uniform grid; each slave node takes the element
+element centres are binned in a hashed uniform grid; each slave node takes the element
 nearby whose distance to it is closest to the contact distance. Per step, the slave
 walks across edges to the element it lies over, and every element of the 3×3 ring
 around that one within the contact distance pushes it with its own penalty on its true
@@ -11,8 +11,8 @@ Reactions go to the elements' nodes with the bilinear weights. The bilinear patc
 neighbouring elements share their edges, so the surface has no holes a node could slip
 through (element-wise plane patches would leave some at nodes).
 
-Race-free: the contact kernel writes per slave; the reactions are scattered serially in
-slave order.
+Race-free and independent of the thread count: the contact kernel writes per slave; the
+reactions are summed per master node in slave order (scatter_plyply).
 """
 
 from __future__ import annotations
@@ -34,12 +34,58 @@ def _cell_key(ix, iy, iz, table_size):
     return ((ix * _HASH_A) ^ (iy * _HASH_B) ^ (iz * _HASH_C)) % table_size
 
 
-@njit(cache=True)
-def element_centroids(node_x, elem_nodes, out):
-    for e in range(elem_nodes.shape[0]):
+PATCH_WIDTH = 24
+"""Columns of a master patch row (see master_patches)."""
+
+
+@njit(parallel=True, cache=True)
+def master_patches(node_x, master_elem_nodes, patch):
+    """Geometry of each master element's bilinear patch, once per step for all the
+    slaves that test it (each element is tested by the slaves of about nine nodes).
+
+    x(ξ, η) = c + ξ·u + η·w + ξη·h. Row e of ``patch`` [E, PATCH_WIDTH]: c (0–2), u (3–5),
+    w (6–8), h (9–11) in m; the inverse of the centre metric [u·u, u·w; u·w, w·w] as
+    (w·w, −u·w, u·u)/det (12–14, 1/m²); the bounding box of the corners, lower (15–17) and
+    upper (18–20) in m; 1 where the element is not degenerate (21), else 0."""
+    for e in prange(master_elem_nodes.shape[0]):
+        i0 = master_elem_nodes[e, 0]
+        i1 = master_elem_nodes[e, 1]
+        i2 = master_elem_nodes[e, 2]
+        i3 = master_elem_nodes[e, 3]
         for k in range(3):
-            out[e, k] = 0.25 * (node_x[elem_nodes[e, 0], k] + node_x[elem_nodes[e, 1], k]
-                                + node_x[elem_nodes[e, 2], k] + node_x[elem_nodes[e, 3], k])
+            a = node_x[i0, k]
+            b = node_x[i1, k]
+            c = node_x[i2, k]
+            d = node_x[i3, k]
+            patch[e, k] = 0.25 * (a + b + c + d)
+            patch[e, 3 + k] = 0.25 * (-a + b + c - d)
+            patch[e, 6 + k] = 0.25 * (-a - b + c + d)
+            patch[e, 9 + k] = 0.25 * (a - b + c - d)
+            patch[e, 15 + k] = min(min(a, b), min(c, d))
+            patch[e, 18 + k] = max(max(a, b), max(c, d))
+        ux = patch[e, 3]
+        uy = patch[e, 4]
+        uz = patch[e, 5]
+        wx = patch[e, 6]
+        wy = patch[e, 7]
+        wz = patch[e, 8]
+        uu = ux * ux + uy * uy + uz * uz
+        uw = ux * wx + uy * wy + uz * wz
+        ww = wx * wx + wy * wy + wz * wz
+        det = uu * ww - uw * uw
+        nx = uy * wz - uz * wy
+        ny = uz * wx - ux * wz
+        nz = ux * wy - uy * wx
+        if nx * nx + ny * ny + nz * nz == 0.0 or det <= 0.0:
+            patch[e, 12] = 0.0
+            patch[e, 13] = 0.0
+            patch[e, 14] = 0.0
+            patch[e, 21] = 0.0
+        else:
+            patch[e, 12] = ww / det
+            patch[e, 13] = -uw / det
+            patch[e, 14] = uu / det
+            patch[e, 21] = 1.0
 
 
 PROJECTION_TOLERANCE = 0.05
@@ -49,74 +95,27 @@ EDGE_REACH = 1.5
 
 
 @njit(cache=True, inline="always")
-def _project(node_x, master_elem_nodes, e, x, y, z):
-    """Project (x, y, z) on element e's bilinear surface with the centre tangents.
-
-    Returns (ξ, η) unclamped, the unit normal (counter-clockwise orientation) and the
-    normal distance from the clamped surface point; normal = 0 for a degenerate element.
-    """
-    i0 = master_elem_nodes[e, 0]
-    i1 = master_elem_nodes[e, 1]
-    i2 = master_elem_nodes[e, 2]
-    i3 = master_elem_nodes[e, 3]
-    cx = 0.25 * (node_x[i0, 0] + node_x[i1, 0] + node_x[i2, 0] + node_x[i3, 0])
-    cy = 0.25 * (node_x[i0, 1] + node_x[i1, 1] + node_x[i2, 1] + node_x[i3, 1])
-    cz = 0.25 * (node_x[i0, 2] + node_x[i1, 2] + node_x[i2, 2] + node_x[i3, 2])
-    ux = 0.25 * (-node_x[i0, 0] + node_x[i1, 0] + node_x[i2, 0] - node_x[i3, 0])
-    uy = 0.25 * (-node_x[i0, 1] + node_x[i1, 1] + node_x[i2, 1] - node_x[i3, 1])
-    uz = 0.25 * (-node_x[i0, 2] + node_x[i1, 2] + node_x[i2, 2] - node_x[i3, 2])
-    wx = 0.25 * (-node_x[i0, 0] - node_x[i1, 0] + node_x[i2, 0] + node_x[i3, 0])
-    wy = 0.25 * (-node_x[i0, 1] - node_x[i1, 1] + node_x[i2, 1] + node_x[i3, 1])
-    wz = 0.25 * (-node_x[i0, 2] - node_x[i1, 2] + node_x[i2, 2] + node_x[i3, 2])
-    nx = uy * wz - uz * wy
-    ny = uz * wx - ux * wz
-    nz = ux * wy - uy * wx
-    nl = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if nl == 0.0:
-        return 9.0, 9.0, 0.0, 0.0, 0.0, 0.0
-    nx /= nl
-    ny /= nl
-    nz /= nl
-    dx = x - cx
-    dy = y - cy
-    dz = z - cz
-    uu = ux * ux + uy * uy + uz * uz
-    uw = ux * wx + uy * wy + uz * wz
-    ww = wx * wx + wy * wy + wz * wz
-    du = dx * ux + dy * uy + dz * uz
-    dw = dx * wx + dy * wy + dz * wz
-    det = uu * ww - uw * uw
-    xi = (du * ww - dw * uw) / det
-    eta = (dw * uu - du * uw) / det
-    xc = min(max(xi, -1.0), 1.0)
-    ec = min(max(eta, -1.0), 1.0)
-    w0 = 0.25 * (1.0 - xc) * (1.0 - ec)
-    w1 = 0.25 * (1.0 + xc) * (1.0 - ec)
-    w2 = 0.25 * (1.0 + xc) * (1.0 + ec)
-    w3 = 0.25 * (1.0 - xc) * (1.0 + ec)
-    px = w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0] + w3 * node_x[i3, 0]
-    py = w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1] + w3 * node_x[i3, 1]
-    pz = w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2] + w3 * node_x[i3, 2]
-    g = (x - px) * nx + (y - py) * ny + (z - pz) * nz
-    return xi, eta, nx, ny, nz, g
+def _project(patch, e, x, y, z):
+    """Parameters (ξ, η) of (x, y, z) projected on element e's centre tangent plane,
+    unclamped, and whether the element is usable; (9, 9, False) for a degenerate one."""
+    if patch[e, 21] == 0.0:
+        return 9.0, 9.0, False
+    dx = x - patch[e, 0]
+    dy = y - patch[e, 1]
+    dz = z - patch[e, 2]
+    du = dx * patch[e, 3] + dy * patch[e, 4] + dz * patch[e, 5]
+    dw = dx * patch[e, 6] + dy * patch[e, 7] + dz * patch[e, 8]
+    xi = du * patch[e, 12] + dw * patch[e, 13]
+    eta = du * patch[e, 13] + dw * patch[e, 14]
+    return xi, eta, True
 
 
 @njit(cache=True, inline="always")
-def _tangents(node_x, i0, i1, i2, i3, xi, eta):
-    """Tangents x_ξ, x_η of the bilinear patch through nodes i0..i3 at (ξ, η)."""
-    tux = 0.25 * ((1.0 - eta) * (node_x[i1, 0] - node_x[i0, 0])
-                  + (1.0 + eta) * (node_x[i2, 0] - node_x[i3, 0]))
-    tuy = 0.25 * ((1.0 - eta) * (node_x[i1, 1] - node_x[i0, 1])
-                  + (1.0 + eta) * (node_x[i2, 1] - node_x[i3, 1]))
-    tuz = 0.25 * ((1.0 - eta) * (node_x[i1, 2] - node_x[i0, 2])
-                  + (1.0 + eta) * (node_x[i2, 2] - node_x[i3, 2]))
-    twx = 0.25 * ((1.0 - xi) * (node_x[i3, 0] - node_x[i0, 0])
-                  + (1.0 + xi) * (node_x[i2, 0] - node_x[i1, 0]))
-    twy = 0.25 * ((1.0 - xi) * (node_x[i3, 1] - node_x[i0, 1])
-                  + (1.0 + xi) * (node_x[i2, 1] - node_x[i1, 1]))
-    twz = 0.25 * ((1.0 - xi) * (node_x[i3, 2] - node_x[i0, 2])
-                  + (1.0 + xi) * (node_x[i2, 2] - node_x[i1, 2]))
-    return tux, tuy, tuz, twx, twy, twz
+def _tangents(patch, e, xi, eta):
+    """Tangents x_ξ = u + η·h, x_η = w + ξ·h of element e's patch at (ξ, η)."""
+    return (patch[e, 3] + eta * patch[e, 9], patch[e, 4] + eta * patch[e, 10],
+            patch[e, 5] + eta * patch[e, 11], patch[e, 6] + xi * patch[e, 9],
+            patch[e, 7] + xi * patch[e, 10], patch[e, 8] + xi * patch[e, 11])
 
 
 @njit(cache=True, inline="always")
@@ -146,10 +145,10 @@ order of the square of the last step (1e-16 of the element size)."""
 
 
 @njit(cache=True, inline="always")
-def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side):
+def _closest_on_element(patch, node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side):
     """Closest point of (sx, sy, sz) on element e's bilinear patch (Newton from ξ, η,
     iterated to convergence, so that the distance is a true distance function and the
-    contact force its exact gradient).
+    contact force its exact gradient). ``patch`` from master_patches.
 
     Returns (ξ, η) unconstrained after the iterations, the bilinear weights at the
     closest point of the patch, the unit normal towards the slave's side and the signed
@@ -157,25 +156,29 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
     boundary on the slave's side, the distance to the closest point of the boundary
     edges (straight segments: exact) along the direction to it.
     """
-    i0 = master_elem_nodes[e, 0]
-    i1 = master_elem_nodes[e, 1]
-    i2 = master_elem_nodes[e, 2]
-    i3 = master_elem_nodes[e, 3]
-    hx = 0.25 * (node_x[i0, 0] - node_x[i1, 0] + node_x[i2, 0] - node_x[i3, 0])
-    hy = 0.25 * (node_x[i0, 1] - node_x[i1, 1] + node_x[i2, 1] - node_x[i3, 1])
-    hz = 0.25 * (node_x[i0, 2] - node_x[i1, 2] + node_x[i2, 2] - node_x[i3, 2])
+    cx = patch[e, 0]
+    cy = patch[e, 1]
+    cz = patch[e, 2]
+    ux = patch[e, 3]
+    uy = patch[e, 4]
+    uz = patch[e, 5]
+    wx = patch[e, 6]
+    wy = patch[e, 7]
+    wz = patch[e, 8]
+    hx = patch[e, 9]
+    hy = patch[e, 10]
+    hz = patch[e, 11]
     for _ in range(NEWTON_ITERATIONS):
-        w0 = 0.25 * (1.0 - xi) * (1.0 - eta)
-        w1 = 0.25 * (1.0 + xi) * (1.0 - eta)
-        w2 = 0.25 * (1.0 + xi) * (1.0 + eta)
-        w3 = 0.25 * (1.0 - xi) * (1.0 + eta)
-        rx = sx - (w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0]
-                   + w3 * node_x[i3, 0])
-        ry = sy - (w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1]
-                   + w3 * node_x[i3, 1])
-        rz = sz - (w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2]
-                   + w3 * node_x[i3, 2])
-        tux, tuy, tuz, twx, twy, twz = _tangents(node_x, i0, i1, i2, i3, xi, eta)
+        xe = xi * eta
+        rx = sx - (cx + xi * ux + eta * wx + xe * hx)
+        ry = sy - (cy + xi * uy + eta * wy + xe * hy)
+        rz = sz - (cz + xi * uz + eta * wz + xe * hz)
+        tux = ux + eta * hx
+        tuy = uy + eta * hy
+        tuz = uz + eta * hz
+        twx = wx + xi * hx
+        twy = wy + xi * hy
+        twz = wz + xi * hz
         r1 = rx * tux + ry * tuy + rz * tuz
         r2 = rx * twx + ry * twy + rz * twz
         a11 = tux * tux + tuy * tuy + tuz * tuz
@@ -184,8 +187,9 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
         det = a11 * a22 - a12 * a12
         if det <= 0.0:
             break
-        dxi = (r1 * a22 - r2 * a12) / det
-        deta = (r2 * a11 - r1 * a12) / det
+        inv_det = 1.0 / det
+        dxi = (r1 * a22 - r2 * a12) * inv_det
+        deta = (r2 * a11 - r1 * a12) * inv_det
         xi += dxi
         eta += deta
         if abs(dxi) + abs(deta) < NEWTON_TOLERANCE:
@@ -195,6 +199,10 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
     ec = min(max(eta, -1.0), 1.0)
     if outside:
         # closest point on the nearer of the (one or two) edges the node lies beyond
+        i0 = master_elem_nodes[e, 0]
+        i1 = master_elem_nodes[e, 1]
+        i2 = master_elem_nodes[e, 2]
+        i3 = master_elem_nodes[e, 3]
         best2 = math.inf
         if abs(xi) > 1.0:
             ia, ib = (i1, i2) if xi > 0.0 else (i0, i3)
@@ -212,7 +220,7 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
     w1 = 0.25 * (1.0 + xc) * (1.0 - ec)
     w2 = 0.25 * (1.0 + xc) * (1.0 + ec)
     w3 = 0.25 * (1.0 - xc) * (1.0 + ec)
-    tux, tuy, tuz, twx, twy, twz = _tangents(node_x, i0, i1, i2, i3, xc, ec)
+    tux, tuy, tuz, twx, twy, twz = _tangents(patch, e, xc, ec)
     nx = tuy * twz - tuz * twy
     ny = tuz * twx - tux * twz
     nz = tux * twy - tuy * twx
@@ -220,48 +228,47 @@ def _closest_on_element(node_x, master_elem_nodes, e, sx, sy, sz, xi, eta, side)
     nx *= nl
     ny *= nl
     nz *= nl
-    px = w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0] + w3 * node_x[i3, 0]
-    py = w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1] + w3 * node_x[i3, 1]
-    pz = w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2] + w3 * node_x[i3, 2]
-    rx = sx - px
-    ry = sy - py
-    rz = sz - pz
+    xe = xc * ec
+    rx = sx - (cx + xc * ux + ec * wx + xe * hx)
+    ry = sy - (cy + xc * uy + ec * wy + xe * hy)
+    rz = sz - (cz + xc * uz + ec * wz + xe * hz)
     d = rx * nx + ry * ny + rz * nz
     if outside and d > 0.0:
         dist = math.sqrt(rx * rx + ry * ry + rz * rz)
-        nx = rx / dist
-        ny = ry / dist
-        nz = rz / dist
+        inv_dist = 1.0 / dist
+        nx = rx * inv_dist
+        ny = ry * inv_dist
+        nz = rz * inv_dist
         d = dist
     return xi, eta, w0, w1, w2, w3, nx, ny, nz, d
 
 
 @njit(cache=True)
-def build_hash(centroids, cell_size, cell_start, cell_items, scratch):
-    """Counting sort of elements by hashed cell: items of key k are
-    cell_items[cell_start[k]:cell_start[k+1]]. cell_start [T+1], cell_items [E],
-    scratch [T] int64."""
+def build_hash(patch, cell_size, cell_start, cell_items, scratch):
+    """Counting sort of elements by the hashed cell of their centre (``patch`` from
+    master_patches): items of key k are cell_items[cell_start[k]:cell_start[k+1]].
+    cell_start [T+1], cell_items [E], scratch [T] int64."""
     table = cell_start.shape[0] - 1
     scratch[:] = 0
-    for e in range(centroids.shape[0]):
-        k = _cell_key(int(math.floor(centroids[e, 0] / cell_size)),
-                      int(math.floor(centroids[e, 1] / cell_size)),
-                      int(math.floor(centroids[e, 2] / cell_size)), table)
+    for e in range(patch.shape[0]):
+        k = _cell_key(int(math.floor(patch[e, 0] / cell_size)),
+                      int(math.floor(patch[e, 1] / cell_size)),
+                      int(math.floor(patch[e, 2] / cell_size)), table)
         scratch[k] += 1
     cell_start[0] = 0
     for k in range(table):
         cell_start[k + 1] = cell_start[k] + scratch[k]
         scratch[k] = cell_start[k]
-    for e in range(centroids.shape[0]):
-        k = _cell_key(int(math.floor(centroids[e, 0] / cell_size)),
-                      int(math.floor(centroids[e, 1] / cell_size)),
-                      int(math.floor(centroids[e, 2] / cell_size)), table)
+    for e in range(patch.shape[0]):
+        k = _cell_key(int(math.floor(patch[e, 0] / cell_size)),
+                      int(math.floor(patch[e, 1] / cell_size)),
+                      int(math.floor(patch[e, 2] / cell_size)), table)
         cell_items[scratch[k]] = e
         scratch[k] += 1
 
 
 @njit(parallel=True, cache=True)
-def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, search_radius,
+def pair_slaves(slave_nodes, node_x, master_elem_nodes, patch, cell_size, search_radius,
                 cell_start, cell_items, side, contact_distance, out_pair):
     """Master element of each slave node: among the elements with a centroid within
     ``search_radius`` (27 neighbouring cells) that the node projects into or near (within
@@ -269,7 +276,8 @@ def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, se
     touch: pairing must never start a contact with a penetration), the one whose
     distance to the node (as in the contact kernel, on the slaves' ``side``) is closest
     to ``contact_distance`` (m, the distance of mid-surfaces in contact); −1 where there
-    is none. Ties go to the lower index."""
+    is none. Ties go to the lower index. ``patch`` from master_patches, the hash from
+    build_hash of the same patch."""
     table = cell_start.shape[0] - 1
     r2max = search_radius * search_radius
     reach = EDGE_REACH
@@ -289,17 +297,15 @@ def pair_slaves(slave_nodes, node_x, master_elem_nodes, centroids, cell_size, se
                     k = _cell_key(ix + dx, iy + dy, iz + dz, table)
                     for j in range(cell_start[k], cell_start[k + 1]):
                         e = cell_items[j]
-                        d2 = ((centroids[e, 0] - x) ** 2 + (centroids[e, 1] - y) ** 2
-                              + (centroids[e, 2] - z) ** 2)
+                        d2 = ((patch[e, 0] - x) ** 2 + (patch[e, 1] - y) ** 2
+                              + (patch[e, 2] - z) ** 2)
                         if d2 > r2max:
                             continue
-                        xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e,
-                                                          x, y, z)
-                        if abs(xi) > reach or abs(eta) > reach or (nx == 0.0 and ny == 0.0
-                                                                     and nz == 0.0):
+                        xi, eta, usable = _project(patch, e, x, y, z)
+                        if not usable or abs(xi) > reach or abs(eta) > reach:
                             continue
                         xi, eta, w0, w1, w2, w3, nx, ny, nz, d = _closest_on_element(
-                            node_x, master_elem_nodes, e, x, y, z, xi, eta, side)
+                            patch, node_x, master_elem_nodes, e, x, y, z, xi, eta, side)
                         if d < 0.0 and (abs(xi) > 1.0 or abs(eta) > 1.0):
                             continue  # behind the plane beyond the edge: not this one
                         if d < -contact_distance:
@@ -355,43 +361,24 @@ def _ring_element(master_neighbours, e, k):
 
 
 @njit(cache=True, inline="always")
-def _beyond_reach(node_x, master_elem_nodes, c, sx, sy, sz, reach):
+def _beyond_reach(patch, c, sx, sy, sz, reach):
     """True when (sx, sy, sz) is farther than ``reach`` (m) from the bounding box of
     element c's corners. The bilinear patch lies inside that box, so the node then
     cannot touch the element: a cheap test that spares the closest-point iteration."""
-    d2 = 0.0
-    for k in range(3):
-        v = node_x[master_elem_nodes[c, 0], k]
-        lo = v
-        hi = v
-        for a in range(1, 4):
-            v = node_x[master_elem_nodes[c, a], k]
-            lo = min(lo, v)
-            hi = max(hi, v)
-        q = sx if k == 0 else (sy if k == 1 else sz)
-        if q < lo:
-            d2 += (lo - q) * (lo - q)
-        elif q > hi:
-            d2 += (q - hi) * (q - hi)
-    return d2 >= reach * reach
-
-
-@njit(cache=True, inline="always")
-def _add_reaction(master_force, s, j, w0, w1, w2, w3, fx, fy, fz):
-    """Add the reaction −f of a force f on slave s to the nodes of its candidate
-    element j, spread with the bilinear weights of the contact point."""
-    for a in range(4):
-        w = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
-        master_force[s, j, a, 0] -= w * fx
-        master_force[s, j, a, 1] -= w * fy
-        master_force[s, j, a, 2] -= w * fz
+    # branch-free: whether a node lies below, inside or above the box is close to random
+    # from one slave to the next, and mispredicted branches cost more than the arithmetic
+    gx = max(max(patch[c, 15] - sx, sx - patch[c, 18]), 0.0)
+    gy = max(max(patch[c, 16] - sy, sy - patch[c, 19]), 0.0)
+    gz = max(max(patch[c, 17] - sz, sz - patch[c, 20]), 0.0)
+    return gx * gx + gy * gy + gz * gz >= reach * reach
 
 
 @njit(parallel=True, cache=True)
-def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node_x, node_v,
-                   node_mass, side, offset, penalty_alpha, damping_ratio,
+def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patch, node_x,
+                   node_v, node_mass, side, offset, penalty_alpha, damping_ratio,
                    friction_coefficient, dt,
-                   friction_force, normal_force, slave_force, contact_elems, master_force,
+                   friction_force, normal_force, slave_force, contact_elems, contact_force,
+                   contact_weights,
                    friction_loss, damping_loss, penalty_energy):
     """Per-slave contact forces against the master surface (N).
 
@@ -413,10 +400,14 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
     through the element penetrated most.
 
     Outputs: slave_force [s, 3]; contact_elems [s, MAX_ACTIVE] (the elements pushing
-    the slave, −1 unused) and master_force [s, MAX_ACTIVE, 4, 3] the reactions on their
-    nodes; normal_force [s] (N). ``side`` = +1 when the slaves lie on the side the
+    the slave, −1 unused), contact_force [s, MAX_ACTIVE, 3] the force of each on the
+    slave (N; friction included in the slot of the element it acts through) and
+    contact_weights [s, MAX_ACTIVE, 4] the bilinear weights of its contact point, with
+    which scatter_plyply spreads the reaction over the element's nodes; normal_force [s]
+    (N). ``side`` = +1 when the slaves lie on the side the
     master's normal (counter-clockwise nodes) points to, −1 otherwise.
-    ``master_neighbours`` [E, 8] from element_neighbours; a node that slides off its
+    ``master_neighbours`` [E, 8] from element_neighbours, ``patch`` [E, PATCH_WIDTH]
+    from master_patches of the current positions; a node that slides off its
     element walks to the neighbour and ``pair`` [s] follows the element of the ring whose
     distance is closest to the contact distance. More than MAX_ACTIVE elements within
     reach (a crumpled master) keep the first found.
@@ -424,8 +415,8 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
     penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
         e = pair[s]
-        # master_force[s, j] is written (not zeroed) for the slots j that act; the
-        # scatter reads only those
+        # contact_force and contact_weights are written (not zeroed) for the slots that
+        # act; the scatter reads only those
         for j in range(MAX_ACTIVE):
             contact_elems[s, j] = -1
         for k in range(3):
@@ -442,7 +433,7 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         sx = node_x[n, 0]
         sy = node_x[n, 1]
         sz = node_x[n, 2]
-        xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, sx, sy, sz)
+        xi, eta, usable = _project(patch, e, sx, sy, sz)
         # walk to the neighbour across the edge the node has slid over
         for _ in range(3):
             if abs(xi) <= lim and abs(eta) <= lim:
@@ -454,10 +445,9 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
             if nb < 0:
                 break
             e = nb
-            xi, eta, nx, ny, nz, g = _project(node_x, master_elem_nodes, e, sx, sy, sz)
+            xi, eta, usable = _project(patch, e, sx, sy, sz)
         pair[s] = e
-        if abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH or (nx == 0.0 and ny == 0.0
-                                                              and nz == 0.0):
+        if not usable or abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH:
             friction_force[s, 0] = 0.0
             friction_force[s, 1] = 0.0
             friction_force[s, 2] = 0.0
@@ -473,23 +463,21 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         energy = 0.0
         dom = -1
         dom_p = 0.0
-        dw0 = dw1 = dw2 = dw3 = 0.0
         dnx = dny = dnz = 0.0
         slot = 0
         for k in range(RING):
             c = _ring_element(master_neighbours, e, k)
-            if c < 0 or _beyond_reach(node_x, master_elem_nodes, c, sx, sy, sz, offset):
+            if c < 0 or _beyond_reach(patch, c, sx, sy, sz, offset):
                 continue
             if k == 0:
                 sxi = xi
                 seta = eta
             else:
-                sxi, seta, pnx, pny, pnz, pg = _project(node_x, master_elem_nodes, c,
-                                                        sx, sy, sz)
-                if pnx == 0.0 and pny == 0.0 and pnz == 0.0:
+                sxi, seta, usable = _project(patch, c, sx, sy, sz)
+                if not usable:
                     continue
             cxi, ceta, w0, w1, w2, w3, cnx, cny, cnz, d = _closest_on_element(
-                node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
+                patch, node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
             if d < 0.0 and (abs(cxi) > 1.0 or abs(ceta) > 1.0):
                 # beyond this element's edge and behind its plane: at a ridge that plane
                 # rises above the neighbour; it would see a penetration out of nothing
@@ -528,21 +516,19 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
             energy += 0.5 * fn * p
             f = fn + fd
             contact_elems[s, j] = c
+            contact_force[s, j, 0] = f * cnx
+            contact_force[s, j, 1] = f * cny
+            contact_force[s, j, 2] = f * cnz
+            contact_weights[s, j, 0] = w0
+            contact_weights[s, j, 1] = w1
+            contact_weights[s, j, 2] = w2
+            contact_weights[s, j, 3] = w3
             slave_force[s, 0] += f * cnx
             slave_force[s, 1] += f * cny
             slave_force[s, 2] += f * cnz
-            for a in range(4):
-                w = w0 if a == 0 else (w1 if a == 1 else (w2 if a == 2 else w3))
-                master_force[s, j, a, 0] = -w * f * cnx
-                master_force[s, j, a, 1] = -w * f * cny
-                master_force[s, j, a, 2] = -w * f * cnz
             if p > dom_p:
                 dom_p = p
                 dom = j
-                dw0 = w0
-                dw1 = w1
-                dw2 = w2
-                dw3 = w3
                 dnx = cnx
                 dny = cny
                 dnz = cnz
@@ -553,6 +539,10 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
             friction_force[s, 2] = 0.0
             continue
         c = contact_elems[s, dom]
+        dw0 = contact_weights[s, dom, 0]
+        dw1 = contact_weights[s, dom, 1]
+        dw2 = contact_weights[s, dom, 2]
+        dw3 = contact_weights[s, dom, 3]
         i0 = master_elem_nodes[c, 0]
         i1 = master_elem_nodes[c, 1]
         i2 = master_elem_nodes[c, 2]
@@ -574,28 +564,45 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, node
         slave_force[s, 0] += fx
         slave_force[s, 1] += fy
         slave_force[s, 2] += fz
-        _add_reaction(master_force, s, dom, dw0, dw1, dw2, dw3, fx, fy, fz)
+        contact_force[s, dom, 0] += fx
+        contact_force[s, dom, 1] += fy
+        contact_force[s, dom, 2] += fz
 
 
-@njit(cache=True)
-def scatter_plyply(slave_nodes, master_elem_nodes, slave_force, contact_elems, master_force,
+@njit(parallel=True, cache=True)
+def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_hi,
+                   slave_force, contact_elems, contact_force, contact_weights, chunks,
                    node_ext_force):
-    """Add the slave forces and the master reactions to ``node_ext_force``.
+    """Add the slave forces and the master reactions (−w_a·f on node a of each element
+    pushing a slave) to ``node_ext_force`` [N, 3].
 
-    Serial on purpose: many slaves load the same master node, and a serial sum in slave
-    order is race-free and independent of the thread count (it costs about a tenth of
-    the contact kernel)."""
-    for s in range(slave_nodes.shape[0]):
+    Many slaves load the same master node, so the reactions are not summed per slave in
+    parallel (a race) but per node: the master nodes, numbered master_node_lo to
+    master_node_hi − 1, are split into ``chunks`` ranges (one per thread:
+    numba.get_num_threads()), and each adds the reactions that fall into its range,
+    scanning the slaves in order. Every node's sum is therefore taken in slave order,
+    whatever the number of chunks or threads: the result is bitwise that of a serial
+    loop. Slave nodes are distinct, so their own forces are added in a plain parallel
+    loop."""
+    for s in prange(slave_nodes.shape[0]):
         n = slave_nodes[s]
         node_ext_force[n, 0] += slave_force[s, 0]
         node_ext_force[n, 1] += slave_force[s, 1]
         node_ext_force[n, 2] += slave_force[s, 2]
-        for j in range(MAX_ACTIVE):
-            e = contact_elems[s, j]
-            if e < 0:
-                continue
-            for a in range(4):
-                m = master_elem_nodes[e, a]
-                node_ext_force[m, 0] += master_force[s, j, a, 0]
-                node_ext_force[m, 1] += master_force[s, j, a, 1]
-                node_ext_force[m, 2] += master_force[s, j, a, 2]
+    span = (master_node_hi - master_node_lo + chunks - 1) // chunks
+    for chunk in prange(chunks):
+        lo = master_node_lo + chunk * span
+        hi = min(lo + span, master_node_hi)
+        for s in range(slave_nodes.shape[0]):
+            for j in range(MAX_ACTIVE):
+                e = contact_elems[s, j]
+                if e < 0:
+                    continue
+                for a in range(4):
+                    m = master_elem_nodes[e, a]
+                    if m < lo or m >= hi:
+                        continue
+                    w = contact_weights[s, j, a]
+                    node_ext_force[m, 0] -= w * contact_force[s, j, 0]
+                    node_ext_force[m, 1] -= w * contact_force[s, j, 1]
+                    node_ext_force[m, 2] -= w * contact_force[s, j, 2]

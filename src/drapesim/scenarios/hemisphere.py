@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from drapesim.amplitudes import GeometricRamp, smooth_step
@@ -21,9 +22,10 @@ from drapesim.errors import InputError
 from drapesim.kernels.contact import rigid_contact
 from drapesim.kernels.plyply import (
     MAX_ACTIVE,
+    PATCH_WIDTH,
     build_hash,
-    element_centroids,
     element_neighbours,
+    master_patches,
     pair_slaves,
     plyply_contact,
     scatter_plyply,
@@ -184,11 +186,14 @@ class PlyPlyContact(_ContactEnergies):
         self.normal_force = np.zeros(ns)
         self.slave_force = np.zeros((ns, 3))
         self.contact_elems = np.full((ns, MAX_ACTIVE), -1, dtype=np.int64)
-        self.master_force = np.zeros((ns, MAX_ACTIVE, 4, 3))
+        self.contact_force = np.zeros((ns, MAX_ACTIVE, 3))
+        self.contact_weights = np.zeros((ns, MAX_ACTIVE, 4))
+        self.master_node_lo = int(self.master_elem_nodes.min())
+        self.master_node_hi = int(self.master_elem_nodes.max()) + 1
         self.friction_loss = np.zeros(ns)
         self.damping_loss = np.zeros(ns)
         self.penalty_energy = np.zeros(ns)
-        self.centroids = np.zeros((me, 3))
+        self.patch = np.zeros((me, PATCH_WIDTH))
         table = 1
         while table < 2 * me:
             table *= 2
@@ -201,15 +206,14 @@ class PlyPlyContact(_ContactEnergies):
 
     STATE = ("pair", "friction_force", "normal_force", "slave_force", "friction_loss",
              "damping_loss", "penalty_energy")
-    """Arrays that carry over from step to step or are read after it. contact_elems and
-    master_force are rewritten by every step before they are read; the spatial hash by
-    every pairing."""
+    """Arrays that carry over from step to step or are read after it. contact_elems,
+    contact_force and contact_weights are rewritten by every step before they are read;
+    the spatial hash by every pairing, the patches by every step."""
 
     def _pair(self, node_x: np.ndarray) -> None:
-        element_centroids(node_x, self.master_elem_nodes, self.centroids)
-        build_hash(self.centroids, self.cell_size, self.cell_start, self.cell_items,
+        build_hash(self.patch, self.cell_size, self.cell_start, self.cell_items,
                    self.scratch)
-        pair_slaves(self.slave_nodes, node_x, self.master_elem_nodes, self.centroids,
+        pair_slaves(self.slave_nodes, node_x, self.master_elem_nodes, self.patch,
                     self.cell_size, self.cell_size, self.cell_start, self.cell_items,
                     self.side, self.contact_distance_m, self.pair)
         # a slave that changes element keeps its stick force (same surface)
@@ -218,17 +222,20 @@ class PlyPlyContact(_ContactEnergies):
 
     def apply(self, solver, offset: float, alpha: float, damping: float) -> None:
         s, m = solver.state, solver.model
+        master_patches(s.node_x, self.master_elem_nodes, self.patch)
         if self._steps_since >= self.search_interval:
             self._pair(s.node_x)
         self._steps_since += 1
         plyply_contact(self.slave_nodes, self.pair, self.master_elem_nodes, self.neighbours,
-                       s.node_x, s.node_v, m.node_mass, self.side, offset, alpha,
+                       self.patch, s.node_x, s.node_v, m.node_mass, self.side, offset, alpha,
                        damping, self.friction,
                        solver.dt, self.friction_force, self.normal_force, self.slave_force,
-                       self.contact_elems, self.master_force, self.friction_loss,
-                       self.damping_loss, self.penalty_energy)
-        scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.slave_force,
-                       self.contact_elems, self.master_force, s.node_ext_force)
+                       self.contact_elems, self.contact_force, self.contact_weights,
+                       self.friction_loss, self.damping_loss, self.penalty_energy)
+        scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
+                       self.master_node_hi, self.slave_force, self.contact_elems,
+                       self.contact_force, self.contact_weights, numba.get_num_threads(),
+                       s.node_ext_force)
 
 
 
