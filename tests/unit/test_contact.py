@@ -122,6 +122,29 @@ def test_plyply_force_is_gradient_of_penalty_energy(side):
     np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
 
 
+def test_plyply_scatter_is_the_serial_sum_for_any_chunk_count():
+    # many slaves push the same master nodes; every split of the master nodes into
+    # per-thread ranges must add each node's reactions in slave order
+    rng = np.random.default_rng(7)
+    elem = _grid_elements(6) + 100  # master nodes 100..148, slaves 0..59
+    slaves = np.arange(60)
+    ce = rng.integers(-1, len(elem), size=(60, MAX_ACTIVE))
+    cf = rng.normal(size=(60, MAX_ACTIVE, 3))
+    cw = rng.random(size=(60, MAX_ACTIVE, 4))
+    sf = rng.normal(size=(60, 3))
+    serial = np.zeros((149, 3))
+    serial[:60] += sf
+    for s in range(60):
+        for j in range(MAX_ACTIVE):
+            if ce[s, j] >= 0:
+                for a in range(4):
+                    serial[elem[ce[s, j], a]] -= cw[s, j, a] * cf[s, j]
+    for chunks in (1, 2, 3, 7, 64):
+        f = np.zeros((149, 3))
+        scatter_plyply(slaves, elem, 100, 149, sf, ce, cf, cw, chunks, f)
+        assert np.array_equal(f, serial), chunks
+
+
 def test_element_neighbours_of_a_grid():
     # 2×2 grid of elements, nodes numbered row by row (x fastest)
     nid = lambda i, j: j * 3 + i  # noqa: E731

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 
@@ -34,6 +35,31 @@ def test_clamping_two_plies_balances_force_and_energy():
     between = sum(float(np.sum(p.normal_force)) for p in st.ply_pairs)
     assert between == pytest.approx(bhf, rel=0.05)
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.1
+
+
+def test_two_ply_forming_identical_with_one_and_two_threads():
+    # the ply–ply reactions of many slaves meet at the same master nodes: summed per node
+    # in slave order, the result must not depend on the thread count
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two threads")
+    cfg = FormConfig.model_validate({
+        "mesh": {"element_size_mm": 10.0}, "blank": {"plies": 2},
+        "process": {"punch_stroke_mm": 10.0, "frames_mm": [10.0], "punch_time_ms": 3.0}})
+    results = []
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        su = hs.build(cfg, load_material("fcim359"))
+        solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
+                                output_every=10**9, stages=[su.stage])
+        for _ in range(3000):
+            solver.step()
+        results.append((solver.state.node_x.copy(),
+                        [p.normal_force.copy() for p in su.stage.ply_pairs]))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    (x1, fn1), (x2, fn2) = results
+    assert all(np.count_nonzero(f) > 50 for f in fn1), "the plies press on each other"
+    assert np.array_equal(x1, x2)
+    assert all(np.array_equal(a, b) for a, b in zip(fn1, fn2, strict=True))
 
 
 def _coarse_form(fabric, stroke_mm=30.0):
