@@ -46,7 +46,8 @@ def master_patches(node_x, master_elem_nodes, patch):
     x(ξ, η) = c + ξ·u + η·w + ξη·h. Row e of ``patch`` [E, PATCH_WIDTH]: c (0–2), u (3–5),
     w (6–8), h (9–11) in m; the inverse of the centre metric [u·u, u·w; u·w, w·w] as
     (w·w, −u·w, u·u)/det (12–14, 1/m²); the bounding box of the corners, lower (15–17) and
-    upper (18–20) in m; 1 where the element is not degenerate (21), else 0."""
+    upper (18–20) in m; 1 where the element is not degenerate (21), else 0; 22–23 unused
+    (a row fills three 64-byte cache lines)."""
     for e in prange(master_elem_nodes.shape[0]):
         i0 = master_elem_nodes[e, 0]
         i1 = master_elem_nodes[e, 1]
