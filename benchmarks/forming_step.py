@@ -9,9 +9,14 @@ forming issue's figure: whole step / elements) and the peak resident memory of t
 process after building the model (what a run of that size needs, less the outputs).
 
     python benchmarks/forming_step.py [--sizes 5,2,1] [--steps 300]
+    python benchmarks/forming_step.py --checkpoint RUN_DIR [--steps 300]
 
 The full run time of a size follows from ns per element-cycle × elements × steps
-(steps = punch time / stable step, printed).
+(steps = punch time / stable step, printed). The first steps of a run are not the
+whole story: under the full blank-holder force and over the formed dome more nodes
+touch the tools and each other. ``--checkpoint RUN_DIR`` times the step at the state of
+a forming run's checkpoint (``RUN_DIR/checkpoint.npz`` with its config.toml and
+material.toml, as `drapesim form` leaves them while running or when interrupted).
 """
 
 from __future__ import annotations
@@ -19,12 +24,14 @@ from __future__ import annotations
 import argparse
 import resource
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
 from _machine import machine_line
 
-from drapesim.config import FormConfig
+from drapesim.checkpoint import read_checkpoint
+from drapesim.config import FormConfig, load_form_config
 from drapesim.materials import load_material
 from drapesim.scenarios import hemisphere
 from drapesim.solver import ExplicitSolver, HeldNodes
@@ -44,12 +51,24 @@ def _apply_tools(solver, setup, t: float, args: tuple) -> None:
     stage.upper.apply(solver, stage.platen_z_m, stage.platen_v_m_per_s, *args)
 
 
-def measure(element_size_mm: float, steps: int) -> dict:
-    config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
-    setup = hemisphere.build(config, load_material("fcim359"))
+def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None) -> dict:
+    if checkpoint_dir is None:
+        config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
+        fabric = load_material("fcim359")
+    else:
+        config, _ = load_form_config(checkpoint_dir / "config.toml")
+        fabric = load_material(checkpoint_dir / "material.toml")
+    setup = hemisphere.build(config, fabric)
     model, stage = setup.model, setup.stage
     solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
                             output_every=10**9, stages=[stage])
+    punch_mm = 0.0
+    if checkpoint_dir is not None:
+        arrays, meta = read_checkpoint(checkpoint_dir / "checkpoint.npz")
+        solver.restore(arrays, meta["solver"])
+        stage.restore({k[len("stage."):]: v for k, v in arrays.items()
+                       if k.startswith("stage.")}, meta["stage"])
+        punch_mm = float(meta["punch_mm"])
     for _ in range(100):  # compile and settle the contacts
         solver.step()
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -71,7 +90,8 @@ def measure(element_size_mm: float, steps: int) -> dict:
     whole = (time.perf_counter() - start) / steps
     elements = model.element_count
     run_steps = int(np.ceil(setup.motion.duration_s / model.time_step_s))
-    return {"element_size_mm": element_size_mm, "elements": elements,
+    return {"element_size_mm": config.mesh.element_size_mm, "elements": elements,
+            "punch_mm": punch_mm,
             "ns": {k: v / steps / elements * 1e9 for k, v in parts.items()},
             "step_ns_per_element_cycle": whole / elements * 1e9,
             "run_steps": run_steps, "predicted_run_s": whole * run_steps,
@@ -82,15 +102,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="10,5,2", help="element sizes in mm")
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="a forming run's folder: time the step at its checkpoint")
     args = parser.parse_args()
     print(machine_line(), f"numba threads {numba.get_num_threads()}")
-    print("| element | elements | membrane | tools | ply–ply | update | whole step "
+    print("| element | punch | elements | membrane | tools | ply–ply | update | whole step "
           "| run steps | predicted run | peak memory |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for size in (float(x) for x in args.sizes.split(",")):
-        r = measure(size, args.steps)
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    runs = ([(None, args.checkpoint)] if args.checkpoint is not None
+            else [(float(x), None) for x in args.sizes.split(",")])
+    for size, checkpoint_dir in runs:
+        r = measure(size, args.steps, checkpoint_dir)
         ns = r["ns"]
-        print(f"| {size:g} mm | {r['elements']:,} | {ns['membrane']:.0f} | {ns['tools']:.0f} "
+        print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
+              f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "
               f"| {ns['ply-ply']:.0f} | {ns['update']:.0f} "
               f"| {r['step_ns_per_element_cycle']:.0f} | {r['run_steps']:,} "
               f"| {r['predicted_run_s']:.0f} s | {r['peak_memory_mib']:.0f} MiB |",
