@@ -65,9 +65,7 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
     punch_mm = 0.0
     if checkpoint_dir is not None:
         arrays, meta = read_checkpoint(checkpoint_dir / "checkpoint.npz")
-        solver.restore(arrays, meta["solver"])
-        stage.restore({k[len("stage."):]: v for k, v in arrays.items()
-                       if k.startswith("stage.")}, meta["stage"])
+        hemisphere.restore_state(solver, setup, arrays, meta)
         punch_mm = float(meta["punch_mm"])
     for _ in range(100):  # compile and settle the contacts
         solver.step()

@@ -847,6 +847,19 @@ def history_csv(rows) -> str:
     return "\n".join(lines) + "\n"
 
 
+def stage_arrays_of(arrays: dict) -> dict:
+    """The forming stage's arrays of a checkpoint, without their "stage." prefix."""
+    return {k[len("stage."):]: v for k, v in arrays.items() if k.startswith("stage.")}
+
+
+def restore_state(solver, su: FormingSetup, arrays: dict, meta: dict) -> None:
+    """Put a checkpoint's solver state and contact state into a freshly built run (no
+    checks: _restore checks the checkpoint first; benchmarks use it to time a formed
+    state)."""
+    solver.restore(arrays, meta["solver"])
+    su.stage.restore(stage_arrays_of(arrays), meta["stage"])
+
+
 def _restore(out, solver, su: FormingSetup, recorder: _Recorder, arrays, meta,
              n_steps: int) -> None:
     """Put a checkpoint back into a freshly built run (same config and material)."""
@@ -866,11 +879,9 @@ def _restore(out, solver, su: FormingSetup, recorder: _Recorder, arrays, meta,
     require(arrays, [f"state.{n}" for n in solver.STATE_ARRAYS] + ["stats.energies",
                                                                    "recorder.rows"],
             "solver", path)
-    stage_arrays = {k[len("stage."):]: v for k, v in arrays.items() if k.startswith("stage.")}
     stage_names = [f"{name}.{a}" for name, c in su.stage._contacts() for a in c.STATE]
-    require(stage_arrays, stage_names, "contact", path)
-    solver.restore(arrays, meta["solver"])
-    su.stage.restore(stage_arrays, meta["stage"])
+    require(stage_arrays_of(arrays), stage_names, "contact", path)
+    restore_state(solver, su, arrays, meta)
     energies = energies_from_array(arrays["stats.energies"])
     solver.stats.energies = energies
     rows = arrays["recorder.rows"]
