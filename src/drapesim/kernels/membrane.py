@@ -24,6 +24,7 @@ import math
 
 from numba import njit, prange
 
+from drapesim.kernels.arcsine import arcsine
 from drapesim.kernels.laws import (
     STITCH_FAILURE,
     STITCH_ONSET,
@@ -164,7 +165,7 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
             elif s < -_MAX_SIN:
                 s = -_MAX_SIN
                 elem_flag[e] |= FLAG_COLLAPSED
-            gamma = math.asin(s)
+            gamma = arcsine(s)
             gm = elem_gamma_max[e]
             if gamma > gm:
                 if gamma > onset and gm < failure and stitch[STITCH_PEAK] > 0.0:
@@ -299,7 +300,7 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
         out_strain[e, 1] = l2 - 1.0
         s = (a1x * a2x + a1y * a2y + a1z * a2z) / (l1 * l2)
         s = min(max(s, -_MAX_SIN), _MAX_SIN)
-        gamma = math.asin(s)
+        gamma = arcsine(s)
         out_shear[e] = gamma
         gm = max(elem_gamma_max[e], gamma)
         out_damage[e] = 1.0 - stitch_intact_fraction(gm, stitch)
