@@ -444,6 +444,11 @@ def material(
                f"{fab.compression_ratio:g}, shear law: {fab.shear.kind}")
     for g in np.round(np.linspace(-1.0, 1.0, 9), 3):
         _out.print(f"  γ = {g:+.2f} rad: F_norm = {float(fab.shear.fnorm(g)):9.1f} N/m")
+    lock = fab.shear.locking
+    sides = [f"{np.degrees(angle):+.1f}° (C = {moment:.1f} N/m, slope {slope:.0f} N/m per rad)"
+             for angle, moment, slope in (lock[0:3], lock[3:6]) if abs(angle) < np.pi / 2]
+    if sides:
+        _out.print("  locking beyond the moment peak (docs/model.md): " + ", ".join(sides))
 
 
 def main() -> None:

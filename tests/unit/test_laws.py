@@ -7,6 +7,7 @@ import pytest
 
 from drapesim.errors import InputError
 from drapesim.materials import (
+    ShearLaw,
     StitchLaw,
     fabric_to_toml,
     load_material,
@@ -61,7 +62,7 @@ def test_moment_is_energy_derivative(fcim359, kind):
     # the stored energy is a potential of γ wherever the damage does not evolve: on a
     # virgin path outside the damage range, or below a fixed history γ_max
     for history in (0.0, 0.62, 0.9):
-        gammas = np.linspace(-1.3, 1.3, 53) + 1e-3  # avoid landing on a kink
+        gammas = np.linspace(-1.5, 1.5, 61) + 1e-3  # avoid landing on a kink
         if history == 0.0:
             gammas = gammas[(gammas + H < 0.5) | (gammas - H > 0.75)]
         else:
@@ -73,14 +74,54 @@ def test_moment_is_energy_derivative(fcim359, kind):
     assert law.energy(0.0) == 0.0
 
 
+@pytest.mark.parametrize("kind", ["ncf", "woven", "tabulated"])
+def test_locking_keeps_the_yarn_moment_growing_to_90_degrees(fcim359, kind):
+    law = _laws(fcim359)[kind]
+    gammas = np.radians(np.linspace(-89.5, 89.5, 3581))
+    yarn_moment = law.yarn_fnorm(gammas) * np.cos(gammas)
+    assert np.all(np.diff(yarn_moment) > 0.0)
+    # below the locking angles the law is the calibrated one, untouched
+    lock = law.locking
+    inside = gammas[(gammas > lock[0]) & (gammas < lock[3])]
+    unlocked = ShearLaw(law.kind, law.poly_N_per_m, law.stitch, law.table_gamma_rad,
+                        law.table_fnorm_N_per_m, law.table_slope_N_per_m)
+    np.testing.assert_array_equal(law.fnorm(inside), _unlocked_fnorm(unlocked, inside))
+    # the moment is continuous through the locking angles
+    for angle in (lock[0], lock[3]):
+        if abs(angle) < np.pi / 2:
+            below, above = law.moment(np.array([angle - 1e-9, angle + 1e-9]))
+            assert above == pytest.approx(below, rel=1e-6)
+
+
+def _unlocked_fnorm(law, gammas):
+    from drapesim.kernels import laws
+
+    out = np.empty_like(gammas)
+    laws.evaluate_on_array(gammas, np.zeros_like(gammas), 0, *law._unlocked_args(),
+                           laws.NO_LOCK, out)
+    return out
+
+
+def test_fcim359_locks_where_its_moment_peaks(fcim359):
+    # C = F_yarn·cos γ of the source polynomial peaks at −70.06° and +61.77°
+    lock = fcim359.shear.locking
+    assert np.degrees(lock[0]) == pytest.approx(-70.06, abs=0.01)
+    assert np.degrees(lock[3]) == pytest.approx(61.77, abs=0.01)
+    assert lock[1] == pytest.approx(-161.48, abs=0.01)
+    assert lock[4] == pytest.approx(169.00, abs=0.01)
+    assert lock[2] > 0.0 and lock[5] > 0.0
+
+
 def test_energy_is_integral_of_moment_against_quadrature(fcim359):
     from scipy.integrate import quad
 
     law = fcim359.shear
-    for g in (-1.2, -0.3, 0.05, 0.4, 0.7, 1.1):
+    lock = law.locking
+    for g in (-1.45, -1.2, -0.3, 0.05, 0.4, 0.7, 1.1, 1.4):
         history = max(g, 0.7)
         ref, _ = quad(lambda x, h=history: float(law.moment(x, h)), 0.0, g,
-                      points=[0.06, 0.5, 0.75] if g > 0 else None, limit=200)
+                      points=[0.06, 0.5, 0.75, lock[3]] if g > 0 else [lock[0]],
+                      limit=200)
         assert float(law.energy(g, history)) == pytest.approx(ref, rel=1e-9, abs=1e-12)
 
 
@@ -156,6 +197,9 @@ def test_material_toml_round_trip(tmp_path, fcim359):
         (lambda d: d["shear"]["stitch"].update(failure_rad=0.3), "shear.ncf.stitch"),
         (lambda d: d["shear"].update(law="knitted"), "shear"),
         (lambda d: d.update(thickness_m=0.0004), "thickness_m"),
+        # a yarn force falling from γ = 0: no stable law to lock
+        (lambda d: d["shear"]["yarn_rotation"].update(coefficients_N_per_m=[-112.0, 94.7]),
+         "[shear]"),
     ],
 )
 def test_bad_material_file_names_the_field(tmp_path, edit, field):

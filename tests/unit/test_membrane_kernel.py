@@ -88,6 +88,21 @@ def test_negative_shear_and_compression_gradient():
                                atol=1e-6 * np.abs(force).max())
 
 
+@pytest.mark.parametrize("shear_deg", [-80.0, 68.0])
+def test_gradient_beyond_the_locking_angle(shear_deg):
+    # past the angle where the calibrated moment would start to fall (−70°, +62° for
+    # FCIM359) the forces follow the locking continuation, still the energy's gradient
+    X = REFERENCE["square"]
+    model = single_element(X)
+    x = _deform(X, 11, shear=np.radians(shear_deg), stretch=0.001, noise=0.02e-3)
+    _, force, solver = energy_and_force(model, x, gamma_max=1.2)
+    lock = model.fabric.shear.locking
+    gamma = solver.fields.shear_rad[0]
+    assert gamma < lock[0] or gamma > lock[3]
+    np.testing.assert_allclose(force, fd_gradient(model, x, 1.2), rtol=2e-5,
+                               atol=1e-6 * np.abs(force).max())
+
+
 def test_rigid_body_motion_gives_zero_force():
     X = np.asarray(REFERENCE["trapezoid"])
     model = single_element(X)

@@ -17,6 +17,13 @@ Arguments shared by the functions below (all float64):
 - ``table_x``, ``table_y``, ``table_d``: shape [m] knots γ (rad, increasing), F_norm at the
   knots (N/m) and the Hermite slopes dF/dγ there (N/m/rad); m == 0 means no table.
   Outside the knots the table continues linearly with its end slopes.
+- ``lock``: shape [6] = (γ−, C−, S−, γ+, C+, S+), the locking continuation of the yarn
+  part (poly + table). Beyond the angle γ± where its energy-consistent moment
+  C = F_norm·cos γ stops growing in magnitude, the moment rises again linearly,
+  C = C± + S±·(γ − γ±) with S± > 0, instead of falling towards zero at 90°. A falling
+  moment makes the stored energy concave in γ, so one row of elements would shear on by
+  itself until it folds (docs/validation.md, the 2 mm mesh study). ``NO_LOCK`` puts both
+  angles out of reach.
 - ``gamma_max``: the largest shear angle reached so far (rad, ≥ 0), the stitch history.
   The functions use ``max(gamma_max, gamma)`` so that a caller on a loading path may
   pass the history from before the step.
@@ -41,6 +48,14 @@ STITCH_ONSET = 1
 STITCH_FAILURE = 2
 STITCH_PEAK = 3
 STITCH_SLOPE = 4
+
+LOCK_NEG_ANGLE = 0
+LOCK_NEG_MOMENT = 1
+LOCK_NEG_SLOPE = 2
+LOCK_POS_ANGLE = 3
+LOCK_POS_MOMENT = 4
+LOCK_POS_SLOPE = 5
+NO_LOCK = np.array([-10.0, 0.0, 0.0, 10.0, 0.0, 0.0])
 
 
 @njit(cache=True, inline="always")
@@ -103,17 +118,29 @@ def stitch_fnorm(gamma, gamma_max, stitch):
 
 
 @njit(cache=True, inline="always")
-def shear_fnorm(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
+def yarn_fnorm(gamma, poly, table_x, table_y, table_d, lock):
+    """Yarn-rotation part of F_norm (poly + table, locked beyond γ±), N/m."""
+    if gamma < lock[LOCK_NEG_ANGLE]:
+        return ((lock[LOCK_NEG_MOMENT] + lock[LOCK_NEG_SLOPE] * (gamma - lock[LOCK_NEG_ANGLE]))
+                / math.cos(gamma))
+    if gamma > lock[LOCK_POS_ANGLE]:
+        return ((lock[LOCK_POS_MOMENT] + lock[LOCK_POS_SLOPE] * (gamma - lock[LOCK_POS_ANGLE]))
+                / math.cos(gamma))
+    return poly_value(poly, gamma) + table_value(table_x, table_y, table_d, gamma)
+
+
+@njit(cache=True, inline="always")
+def shear_fnorm(gamma, gamma_max, poly, stitch, table_x, table_y, table_d, lock):
     """Normalised shear force F_norm(γ, γ_max), N/m."""
-    return (poly_value(poly, gamma) + table_value(table_x, table_y, table_d, gamma)
+    return (yarn_fnorm(gamma, poly, table_x, table_y, table_d, lock)
             + stitch_fnorm(gamma, gamma_max, stitch))
 
 
 @njit(cache=True)
-def shear_moment(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
+def shear_moment(gamma, gamma_max, poly, stitch, table_x, table_y, table_d, lock):
     """Energy-consistent shear moment C = ∂Ψ_s/∂γ = F_norm(γ)·cos γ, N/m."""
     return shear_fnorm(gamma, gamma_max, poly, stitch, table_x, table_y,
-                       table_d) * math.cos(gamma)
+                       table_d, lock) * math.cos(gamma)
 
 
 @njit(cache=True)
@@ -144,17 +171,25 @@ def _yarn_moment_integral(a, b, poly, table_x, table_y, table_d):
 
 
 @njit(cache=True)
-def shear_energy(gamma, gamma_max, poly, stitch, table_x, table_y, table_d):
+def shear_energy(gamma, gamma_max, poly, stitch, table_x, table_y, table_d, lock):
     """Stored shear energy Ψ_s(γ) = ∫_0^γ C dγ', J/m², damage frozen at max(γ_max, γ).
 
     With the history held fixed, ∂Ψ_s/∂γ equals :func:`shear_moment`. Energy dissipated
     by stitch damage is not part of the stored energy (the solver accounts it as the
     difference between work done and energy stored).
     """
-    if gamma >= 0.0:
-        yarn = _yarn_moment_integral(0.0, gamma, poly, table_x, table_y, table_d)
+    # the calibrated part up to the locking angle by quadrature, the linear moment of
+    # the locking continuation beyond it in closed form
+    inner = min(max(gamma, lock[LOCK_NEG_ANGLE]), lock[LOCK_POS_ANGLE])
+    if inner >= 0.0:
+        yarn = _yarn_moment_integral(0.0, inner, poly, table_x, table_y, table_d)
     else:
-        yarn = -_yarn_moment_integral(gamma, 0.0, poly, table_x, table_y, table_d)
+        yarn = -_yarn_moment_integral(inner, 0.0, poly, table_x, table_y, table_d)
+    beyond = gamma - inner
+    if gamma < lock[LOCK_NEG_ANGLE]:
+        yarn += beyond * (lock[LOCK_NEG_MOMENT] + 0.5 * lock[LOCK_NEG_SLOPE] * beyond)
+    elif gamma > lock[LOCK_POS_ANGLE]:
+        yarn += beyond * (lock[LOCK_POS_MOMENT] + 0.5 * lock[LOCK_POS_SLOPE] * beyond)
     peak = stitch[STITCH_PEAK]
     slack = stitch[STITCH_SLACK]
     if peak == 0.0 or gamma <= slack:
@@ -185,7 +220,7 @@ def yarn_energy(strain, tension_stiffness, compression_ratio):
 
 @njit(cache=True)
 def evaluate_on_array(gammas, gamma_maxes, quantity, poly, stitch, table_x, table_y,
-                      table_d, out):
+                      table_d, lock, out):
     """Fill ``out`` [n] with a law quantity at ``gammas`` [n] and histories [n].
 
     quantity: 0 = F_norm, 1 = moment C, 2 = stored energy, 3 = stitch part of F_norm,
@@ -195,11 +230,11 @@ def evaluate_on_array(gammas, gamma_maxes, quantity, poly, stitch, table_x, tabl
         g = gammas[i]
         gm = gamma_maxes[i]
         if quantity == 0:
-            out[i] = shear_fnorm(g, gm, poly, stitch, table_x, table_y, table_d)
+            out[i] = shear_fnorm(g, gm, poly, stitch, table_x, table_y, table_d, lock)
         elif quantity == 1:
-            out[i] = shear_moment(g, gm, poly, stitch, table_x, table_y, table_d)
+            out[i] = shear_moment(g, gm, poly, stitch, table_x, table_y, table_d, lock)
         elif quantity == 2:
-            out[i] = shear_energy(g, gm, poly, stitch, table_x, table_y, table_d)
+            out[i] = shear_energy(g, gm, poly, stitch, table_x, table_y, table_d, lock)
         elif quantity == 3:
             out[i] = stitch_fnorm(g, gm, stitch)
         else:

@@ -61,7 +61,7 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
                            elem_shear_weight, elem_gamma_max, elem_dissipation,
                            elem_viscous_work, elem_flag, dt, hg_out_of_plane,
                            tension_stiffness, compression_ratio, poly, stitch, table_x,
-                           table_y, table_d, corner_force):
+                           table_y, table_d, lock, corner_force):
     """Internal corner forces [N] into ``corner_force`` [m, 4, 3].
 
     Also updates the stitch history ``elem_gamma_max`` [m] (rad), the damage dissipation
@@ -177,7 +177,7 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
                 elem_gamma_max[e] = gamma
                 gm = gamma
             fn = elem_shear_weight[e] * shear_fnorm(gamma, gm, poly, stitch, table_x,
-                                                    table_y, table_d)
+                                                    table_y, table_d, lock)
             c1 = fn * r1
             c2 = fn * r2
             v1x += c1 * (u2x - s * u1x)
@@ -263,7 +263,7 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                    elem_hg_stiffness, elem_yarn_weight, elem_shear_weight, elem_gamma_max,
                    hg_out_of_plane, tension_stiffness, compression_ratio, poly, stitch,
                    table_x, table_y,
-                   table_d, out_shear, out_strain, out_damage, out_dirs, out_stored,
+                   table_d, lock, out_shear, out_strain, out_damage, out_dirs, out_stored,
                    out_hourglass):
     """Per-element output fields at the current positions (not called every step).
 
@@ -310,7 +310,7 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                                                          compression_ratio))
         if elem_shear_weight[e] > 0.0:
             energy += elem_shear_weight[e] * shear_energy(gamma, gm, poly, stitch, table_x,
-                                                          table_y, table_d)
+                                                          table_y, table_d, lock)
         out_stored[e] = elem_area0[e] * energy
         nx = a1y * a2z - a1z * a2y
         ny = a1z * a2x - a1x * a2z

@@ -38,6 +38,11 @@ def fabric_from_dict(data: dict, path: Path | None = None) -> Fabric:
     """Validate a material table (as read from TOML) and build the Fabric."""
     doc = validate(MaterialFile, data, path)
     law = _LAW_MODULES[doc.shear.law].section_to_law(doc.shear)
+    try:
+        law.locking  # noqa: B018 - computed (and cached) here so that a bad law fails now
+    except ValueError as err:
+        raise InputError(f"{path if path is not None else 'material'}: [shear]: {err}"
+                         ) from None
     return Fabric(
         name=doc.name, description=doc.description, shear=law,
         young_modulus_Pa=doc.tension.young_modulus_GPa * 1e9,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -65,13 +66,51 @@ class ShearLaw:
     table_slope_N_per_m: np.ndarray = field(default_factory=lambda: _EMPTY)
     """Monotone (PCHIP) Hermite slopes at the knots, shape [m], N/m per rad."""
 
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        """(poly, stitch, table_x, table_y, table_d): the arrays every law kernel takes."""
+    def _unlocked_args(self) -> tuple[np.ndarray, ...]:
         stitch = self.stitch.as_array() if self.stitch is not None else np.zeros(5)
         return (np.ascontiguousarray(self.poly_N_per_m, dtype=np.float64), stitch,
                 np.ascontiguousarray(self.table_gamma_rad, dtype=np.float64),
                 np.ascontiguousarray(self.table_fnorm_N_per_m, dtype=np.float64),
                 np.ascontiguousarray(self.table_slope_N_per_m, dtype=np.float64))
+
+    @cached_property
+    def locking(self) -> np.ndarray:
+        """The locking continuation (γ−, C−, S−, γ+, C+, S+), shape [6] (kernels.laws).
+
+        On each side, γ± is the first angle (searched in steps of 1e-4 rad up to 89.9°)
+        where the yarn part's moment C = F_yarn·cos γ stops growing in magnitude, C± the
+        moment there, and S± the largest tangent stiffness dC/dγ between 0 and γ±: beyond
+        γ± the fabric is never softer than it was. A side whose moment grows all the way
+        keeps no continuation (γ± out of reach).
+        """
+        step = 1e-4
+        angles = np.arange(0.0, np.radians(89.9), step)
+        lock = laws.NO_LOCK.copy()
+        for sign, (angle_i, moment_i, slope_i) in ((-1.0, (0, 1, 2)), (1.0, (3, 4, 5))):
+            gammas = np.ascontiguousarray(sign * angles)
+            total = np.empty_like(gammas)
+            stitch_part = np.empty_like(gammas)
+            args = (*self._unlocked_args(), laws.NO_LOCK)
+            laws.evaluate_on_array(gammas, np.zeros_like(gammas), 0, *args, total)
+            laws.evaluate_on_array(gammas, np.zeros_like(gammas), 3, *args, stitch_part)
+            magnitude = sign * (total - stitch_part) * np.cos(gammas)
+            falling = np.nonzero(np.diff(magnitude) <= 0.0)[0]
+            if falling.size == 0:
+                continue
+            peak = int(falling[0])
+            if peak == 0:
+                raise ValueError("the yarn-rotation part of the shear law does not grow "
+                                 "from γ = 0 on the "
+                                 f"{'negative' if sign < 0 else 'positive'} side")
+            lock[angle_i] = gammas[peak]
+            lock[moment_i] = sign * magnitude[peak]
+            lock[slope_i] = float(np.max(np.diff(magnitude[:peak + 1]))) / step
+        return lock
+
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """(poly, stitch, table_x, table_y, table_d, lock): the arrays every law kernel
+        takes."""
+        return (*self._unlocked_args(), self.locking)
 
     def _evaluate(self, quantity: int, gamma_rad, gamma_max_rad) -> np.ndarray:
         gamma = np.atleast_1d(np.asarray(gamma_rad, dtype=np.float64))
