@@ -145,6 +145,12 @@ def decompose(averages: dict[tuple[str, bool], GroupAverage]) -> Decomposition:
                                                                     [0.0, *coeffs])
     stitch = fit_stitch(pos.shear_rad, residual)
     law = ncf_law(coeffs, stitch)
+    try:
+        law.locking  # noqa: B018 - the kernels need it; a law that has none is unusable
+    except ValueError as err:
+        raise InputError(f"the fitted yarn rotation (coefficients {np.round(coeffs, 2).tolist()} "
+                         f"N/m) is unusable: {err}; check the unstitched tests' signs and "
+                         "zero offsets") from None
 
     model, data = [], []
     for direction in ("positive", "negative"):
