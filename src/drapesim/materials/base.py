@@ -86,13 +86,16 @@ class ShearLaw:
         step = 1e-4
         angles = np.arange(0.0, np.radians(89.9), step)
         lock = laws.NO_LOCK.copy()
-        for sign, (angle_i, moment_i, slope_i) in ((-1.0, (0, 1, 2)), (1.0, (3, 4, 5))):
+        args = (*self._unlocked_args(), laws.NO_LOCK)
+        virgin = np.zeros_like(angles)
+        total = np.empty_like(angles)
+        stitch_part = np.empty_like(angles)
+        sides = ((-1.0, (laws.LOCK_NEG_ANGLE, laws.LOCK_NEG_MOMENT, laws.LOCK_NEG_SLOPE)),
+                 (1.0, (laws.LOCK_POS_ANGLE, laws.LOCK_POS_MOMENT, laws.LOCK_POS_SLOPE)))
+        for sign, (angle_i, moment_i, slope_i) in sides:
             gammas = np.ascontiguousarray(sign * angles)
-            total = np.empty_like(gammas)
-            stitch_part = np.empty_like(gammas)
-            args = (*self._unlocked_args(), laws.NO_LOCK)
-            laws.evaluate_on_array(gammas, np.zeros_like(gammas), 0, *args, total)
-            laws.evaluate_on_array(gammas, np.zeros_like(gammas), 3, *args, stitch_part)
+            laws.evaluate_on_array(gammas, virgin, 0, *args, total)
+            laws.evaluate_on_array(gammas, virgin, 3, *args, stitch_part)
             magnitude = sign * (total - stitch_part) * np.cos(gammas)
             falling = np.nonzero(np.diff(magnitude) <= 0.0)[0]
             if falling.size == 0:
