@@ -39,7 +39,7 @@ element_size_mm = 20.0
 [process]
 punch_stroke_mm = 10.0
 frames_mm = [10.0]
-punch_time_ms = 8.0
+punch_time_ms = 10.0
 blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
 """
 
@@ -47,7 +47,7 @@ blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
 @pytest.fixture(scope="session")
 def tiny_forming_config(tmp_path_factory):
     """A forming configuration that runs in seconds (20 mm elements, 10 mm stroke in
-    8 ms): for tests of files, tables and plumbing, not of physics."""
+    10 ms): for tests of files, tables and plumbing, not of physics."""
     path = tmp_path_factory.mktemp("tiny") / "tiny.toml"
     path.write_text(TINY_FORMING_TOML)
     return path
@@ -61,7 +61,7 @@ plies = 2
 [process]
 punch_stroke_mm = 10.0
 frames_mm = [5.0, 10.0]
-punch_time_ms = 8.0
+punch_time_ms = 10.0
 blank_holder_force = [[0.0, 1200.0], [10.0, 1000.0]]
 """
 

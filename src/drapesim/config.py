@@ -109,6 +109,14 @@ class NumericsSection(_Strict):
     contact_penalty: float = Field(default=0.1, gt=0.0, le=0.25,
                                    description="α in k = α·m/Δt²")
     contact_damping: float = Field(default=0.2, ge=0.0, le=1.0)
+    flange_damping_per_s: float = Field(
+        default=1000.0, ge=0.0, description="in-plane mass-proportional damping rate c [1/s] "
+        "of the flange (the fabric beyond the blank holder's hole edge), force "
+        "−c·m·(v_x, v_y); it damps the stick–slip bursts of the draw-in, and its "
+        "dissipation is booked in the energy balance (summary: flange_damping_J)")
+    flange_damping_from_mm: float | None = Field(
+        default=None, gt=0.0, description="radius from the press axis beyond which the "
+        "flange damping acts; default: the hole radius plus the hole edge radius")
     mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
     energy_balance_limit_percent: float = Field(
         default=10.0, gt=0.0, le=100.0, description="energy-balance error that stops the "

@@ -86,3 +86,45 @@ def kinetic_energy(node_mass, node_free, v_old, v_new):
                 s += vi * vi
             e += 0.5 * node_mass[n] * s
     return e
+
+
+
+@njit(parallel=True, cache=True)
+def flange_damping_forces(node_mass, node_free, node_x, node_v, rate_per_s, radius_m,
+                        node_damping_force, node_ext_force):
+    """In-plane mass-proportional damping f = −c·m·(v_x, v_y, 0) [N], c = ``rate_per_s``,
+    on the free nodes farther than ``radius_m`` (m) from the press axis (x = y = 0): the
+    flange under the blank holder, whose faces are normal to z, so (x, y) is the sliding
+    direction.
+
+    node_x [n, 3] (m) positions at the step start; node_v [n, 3] (m/s) the half-step
+    velocity v_{n−½}, so the force is explicit. Writes it into ``node_damping_force``
+    [n, 3] (zero where no damping acts) and adds it to ``node_ext_force`` [n, 3].
+    """
+    r2 = radius_m * radius_m
+    for n in prange(node_mass.shape[0]):
+        c = 0.0
+        if node_free[n] and node_x[n, 0] ** 2 + node_x[n, 1] ** 2 > r2:
+            c = -rate_per_s * node_mass[n]
+        fx = c * node_v[n, 0]
+        fy = c * node_v[n, 1]
+        node_damping_force[n, 0] = fx
+        node_damping_force[n, 1] = fy
+        node_damping_force[n, 2] = 0.0
+        node_ext_force[n, 0] += fx
+        node_ext_force[n, 1] += fy
+
+
+@njit(cache=True)
+def flange_damping_loss(node_mass, node_free, node_damping_force, node_v, rate_per_s, dt):
+    """Energy [J] the damping forces of :func:`flange_damping_forces` took out over the step
+    just advanced: −Σ f·v̄·dt, v̄ the mean of the old half-step velocity (−f/(c·m)) and
+    the new one in ``node_v``. Serial: the sum does not depend on the thread count."""
+    loss = 0.0
+    for n in range(node_mass.shape[0]):
+        if node_free[n]:
+            inv = 1.0 / (rate_per_s * node_mass[n])
+            for i in range(3):
+                f = node_damping_force[n, i]
+                loss -= f * 0.5 * (node_v[n, i] - f * inv) * dt
+    return loss

@@ -20,6 +20,7 @@ from drapesim.amplitudes import GeometricRamp, smooth_step
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
 from drapesim.kernels.contact import rigid_contact
+from drapesim.kernels.integrate import flange_damping_forces, flange_damping_loss
 from drapesim.kernels.plyply import (
     MAX_ACTIVE,
     PATCH_WIDTH,
@@ -259,6 +260,14 @@ class FormingStage:
     platen_v_m_per_s: float = 0.0
     bhf_work_J: float = 0.0
     _reaction_N: float = 0.0
+    flange_damping_per_s: float = 0.0
+    """In-plane mass-proportional damping rate c [1/s] of the flange nodes (0: none)."""
+    flange_damping_loss_J: float = 0.0
+    """Energy the flange damping has dissipated so far [J]."""
+    flange_radius_m: float = 0.0
+    """Radius [m] beyond which a node lies under the flat of the blank holder (hole
+    radius + edge radius): the region the damping acts on."""
+    _damping_force: np.ndarray | None = None
 
     def blank_holder_force_N(self, t: float) -> float:
         """Schedule in punch displacement, ramped up smoothly during clamping."""
@@ -278,6 +287,13 @@ class FormingStage:
         self.upper.apply(solver, self.platen_z_m, self.platen_v_m_per_s, *args)
         self.apply_plyply(solver)
         self._reaction_N = -float(np.sum(self.upper.force_z))
+        if self.flange_damping_per_s > 0.0:
+            m, s = solver.model, solver.state
+            if self._damping_force is None:
+                self._damping_force = np.zeros_like(s.node_v)
+            flange_damping_forces(m.node_mass, m.node_free, s.node_x, s.node_v,
+                                self.flange_damping_per_s, self.flange_radius_m,
+                                self._damping_force, s.node_ext_force)
 
     def apply_plyply(self, solver) -> None:
         """Contact between neighbouring plies (both ways)."""
@@ -292,15 +308,23 @@ class FormingStage:
         self.bhf_work_J += -f_bh * 0.5 * (self.platen_v_m_per_s + v_new) * dt
         self.platen_v_m_per_s = v_new
         self.platen_z_m += dt * v_new
+        if self.flange_damping_per_s > 0.0:
+            self.flange_damping_loss_J += flange_damping_loss(
+                solver.model.node_mass, solver.model.node_free, self._damping_force,
+                solver.state.node_v, self.flange_damping_per_s, dt)
 
     def energy_terms(self, solver) -> tuple[float, float]:
         work = float(np.sum(self.punch.tool_work)) + self.bhf_work_J
         held = (self.punch.held_J() + self.lower.held_J() + self.upper.held_J()
                 + sum(p.held_J() for p in self.ply_pairs)
-                + 0.5 * self.platen_mass_kg * self.platen_v_m_per_s**2)
+                + 0.5 * self.platen_mass_kg * self.platen_v_m_per_s**2
+                + self.flange_damping_loss_J)
         return work, held
 
-    SCALARS = ("platen_z_m", "platen_v_m_per_s", "bhf_work_J", "_reaction_N")
+    SCALARS = ("platen_z_m", "platen_v_m_per_s", "bhf_work_J", "_reaction_N",
+               "flange_damping_loss_J")
+    OPTIONAL_SCALARS = ("flange_damping_loss_J",)
+    """Absent from checkpoints written before they existed (then 0)."""
 
     def checkpoint_data(self) -> tuple[dict[str, np.ndarray], dict]:
         """(arrays, scalars) of the contact and blank-holder state."""
@@ -315,6 +339,9 @@ class FormingStage:
         from drapesim.solver import copy_into
 
         for n in self.SCALARS:
+            if n in self.OPTIONAL_SCALARS and n not in scalars:
+                setattr(self, n, 0.0)
+                continue
             setattr(self, n, float(scalars[n]))
         for name, contact in self._contacts():
             for a in contact.STATE:
@@ -387,7 +414,14 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         upper=ToolContact(upper, mu_tool, n), motion=motion,
         bhf_punch_m=table[:, 0] * 1e-3, bhf_force_N=table[:, 1],
         platen_mass_kg=tools.blank_holder_mass_kg, contact_offset_m=0.5 * t,
-        alpha=num.contact_penalty, damping=num.contact_damping)
+        alpha=num.contact_penalty, damping=num.contact_damping,
+        flange_damping_per_s=num.flange_damping_per_s, flange_radius_m=(
+            num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
+            else radius_hole + fillet))
+    if num.flange_damping_per_s * model.time_step_s > 0.1:
+        raise InputError(f"flange damping of {num.flange_damping_per_s:g} /s is too strong for "
+                         f"the time step of {model.time_step_s * 1e6:.3g} µs: keep "
+                         "rate × step below 0.1", field="numerics.flange_damping_per_s")
     e_off = np.cumsum([0] + [m.element_count for m in meshes])
     n_off = np.cumsum([0] + [m.node_count for m in meshes])
     stage.ply_pairs = []
@@ -406,9 +440,14 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
 
 
-DEFAULT_PUNCH_TIME_S = 0.14
-"""Punch phase of the reference case (FCIM359, 50 mm): u̇/u = 33.5 /s, peak speed
-about 1 m/s; kinetic/internal measured in docs/validation.md."""
+DEFAULT_PUNCH_TIME_S = 0.25
+"""Punch phase of the reference case (FCIM359, 50 mm): u̇/u = 18.8 /s, peak speed
+about 0.55 m/s; with the default flange damping the shortest tried whose
+kinetic/internal stays below 5 % and whose extremes change by less than 1° when it is
+doubled (docs/validation.md)."""
+
+LEGACY_PUNCH_TIME_S = 0.14
+"""The default punch phase (50 mm) of the runs whose config.toml did not write it."""
 
 
 def default_punch_time_s(config: FormConfig) -> float:
@@ -457,7 +496,29 @@ def render_run_inputs(config: FormConfig, fabric: Fabric) -> tuple[str, str]:
     from drapesim.materials import fabric_to_toml
 
     return ("# resolved configuration of this run (drapesim form)\n"
-            + tomli_w.dumps(config.model_dump(exclude_none=True)), fabric_to_toml(fabric))
+            + tomli_w.dumps(resolved_config(config).model_dump(exclude_none=True)),
+            fabric_to_toml(fabric))
+
+
+def resolved_config(config: FormConfig) -> FormConfig:
+    """``config`` with the defaults that are computed from other keys written out (the
+    punch time), so that the rendered file reruns the same case under later defaults."""
+    from drapesim.config import with_overrides
+
+    if config.process.punch_time_ms is not None:
+        return config
+    return with_overrides(config, **{
+        "process.punch_time_ms": default_punch_time_s(config) * 1e3})
+
+
+LEGACY_DEFAULTS = {
+    ("process", "punch_time_ms"): lambda raw: LEGACY_PUNCH_TIME_S * 1e3 * math.sqrt(
+        raw.get("process", {}).get("punch_stroke_mm", 50.0) / 50.0),
+    ("numerics", "flange_damping_per_s"): lambda raw: 0.0,
+}
+"""Values that runs written before a key existed (or was always written) used: a
+resolved config.toml that lacks the key is resumed with them, not with today's
+default."""
 
 
 def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
@@ -629,10 +690,24 @@ def resume(out_dir, *, progress: bool = True) -> dict:
         raise InputError("config.toml or material.toml changed since the checkpoint was "
                          "written; restore them or start a new run", path=out)
     config, _ = load_form_config(out / "config.toml")
+    config = _with_legacy_defaults(config, out / "config.toml")
     fabric = load_material(out / "material.toml")
     (out / FAILURE_NAME).unlink(missing_ok=True)
     return _execute(build(config, fabric), out, progress=progress,
                     checkpoint=(arrays, meta))
+
+
+def _with_legacy_defaults(config: FormConfig, path) -> FormConfig:
+    """Put LEGACY_DEFAULTS into ``config`` for the keys its file does not name."""
+    import tomllib
+
+    from drapesim.config import with_overrides
+
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    missing = {f"{section}.{key}": value(raw)
+               for (section, key), value in LEGACY_DEFAULTS.items()
+               if key not in raw.get(section, {})}
+    return with_overrides(config, **missing) if missing else config
 
 
 def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
@@ -792,8 +867,8 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         punch, {"work put in (punch, blank holder)": np.array([e.input_J for e in energies]),
                 "internal (stored + damage)": internal, "kinetic": kin, "hourglass": hg,
                 "viscous": np.array([e.viscous_J for e in energies]),
-                "contact (friction, penalty, damping)": np.array([e.contact_J
-                                                                  for e in energies])},
+                "contact and damping (friction, penalty, flange damping)": np.array(
+                    [e.contact_J for e in energies])},
         xlabel="punch displacement [mm]", ylabel="energy [J]", title="Energy account"),
         out / "energies.png")
     write_text(out / "history.csv", history_csv(rows))
@@ -814,8 +889,12 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "energy": {
             **energy_ratio_maxima(energies, after),
             "friction_dissipation_J": su.stage.friction_dissipation_J(),
+            "flange_damping_J": su.stage.flange_damping_loss_J,
+            "flange_damping_percent_of_input": 100.0 * su.stage.flange_damping_loss_J
+            / max(energies[-1].input_J, 1e-300),
             "input_J": energies[-1].input_J,
         },
+        "flange_damping_per_s": config.numerics.flange_damping_per_s,
         "frames": recorder.frames,
     }
     write_json(out / "summary.json", summary)

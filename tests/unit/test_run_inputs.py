@@ -1,0 +1,46 @@
+"""The run's config.toml reruns the same case under later defaults; older ones resume
+with the values of their time (scenarios.hemisphere.resolved_config, LEGACY_DEFAULTS)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import pytest
+
+from drapesim.config import FormConfig
+from drapesim.materials import load_material
+from drapesim.scenarios import hemisphere as hs
+
+
+def _config(**process):
+    return FormConfig.model_validate(
+        {"process": {"punch_stroke_mm": 32.0, "frames_mm": [30.0], **process}})
+
+
+def test_the_rendered_config_names_the_computed_punch_time():
+    text, _ = hs.render_run_inputs(_config(), load_material("fcim359"))
+    written = tomllib.loads(text)["process"]["punch_time_ms"]
+    assert written == pytest.approx(hs.default_punch_time_s(_config()) * 1e3, rel=1e-12)
+    # an explicit one is kept
+    text, _ = hs.render_run_inputs(_config(punch_time_ms=77.0), load_material("fcim359"))
+    assert tomllib.loads(text)["process"]["punch_time_ms"] == 77.0
+
+
+def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tmp_path):
+    cfg = FormConfig.model_validate({"process": {"punch_stroke_mm": 32.0, "frames_mm": [30.0]},
+                                     "numerics": {"flange_damping_per_s": 500.0}})
+    text, _ = hs.render_run_inputs(cfg, load_material("fcim359"))
+    old = "\n".join(line for line in text.splitlines()
+                    if not line.startswith(("punch_time_ms", "flange_damping_per_s")))
+    path = tmp_path / "config.toml"
+    path.write_text(old, encoding="utf-8")
+    legacy = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(old)), path)
+    assert legacy.process.punch_time_ms == pytest.approx(140.0 * math.sqrt(32.0 / 50.0))
+    assert legacy.numerics.flange_damping_per_s == 0.0
+    # a file that names them keeps its values
+    path.write_text(text, encoding="utf-8")
+    current = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(text)), path)
+    assert current.numerics.flange_damping_per_s == 500.0
+    assert current.process.punch_time_ms == pytest.approx(
+        hs.default_punch_time_s(cfg) * 1e3)
