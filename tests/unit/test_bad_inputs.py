@@ -136,7 +136,7 @@ CASES = {
     "config: number as text": (_replace_config("= 20.0", '= "20 mm"'),
                                ["c.toml", "mesh.element_size_mm", "number"]),
     "config: negative friction": (
-        _replace_config("punch_time_ms = 8.0", "punch_time_ms = 8.0\n"
+        _replace_config("punch_time_ms = 10.0", "punch_time_ms = 10.0\n"
                         "friction_tool_fabric = -0.1"),
         ["c.toml", "process.friction_tool_fabric", "greater than or equal to 0"]),
     "config: punch does not fit the hole": (
