@@ -88,10 +88,9 @@ def kinetic_energy(node_mass, node_free, v_old, v_new):
     return e
 
 
-
 @njit(parallel=True, cache=True)
 def flange_damping_forces(node_mass, node_free, node_x, node_v, rate_per_s, radius_m,
-                        node_damping_force, node_ext_force):
+                          node_damping_force, node_ext_force):
     """In-plane mass-proportional damping f = −c·m·(v_x, v_y, 0) [N], c = ``rate_per_s``,
     on the free nodes farther than ``radius_m`` (m) from the press axis (x = y = 0): the
     flange under the blank holder, whose faces are normal to z, so (x, y) is the sliding
@@ -117,8 +116,8 @@ def flange_damping_forces(node_mass, node_free, node_x, node_v, rate_per_s, radi
 
 @njit(cache=True)
 def flange_damping_loss(node_mass, node_free, node_damping_force, node_v, rate_per_s, dt):
-    """Energy [J] the damping forces of :func:`flange_damping_forces` took out over the step
-    just advanced: −Σ f·v̄·dt, v̄ the mean of the old half-step velocity (−f/(c·m)) and
+    """Energy [J] the damping forces of :func:`flange_damping_forces` took out over the
+    step just advanced: −Σ f·v̄·dt, v̄ the mean of the old half-step velocity (−f/(c·m)) and
     the new one in ``node_v``. Serial: the sum does not depend on the thread count."""
     loss = 0.0
     for n in range(node_mass.shape[0]):

@@ -292,8 +292,8 @@ class FormingStage:
             if self._damping_force is None:
                 self._damping_force = np.zeros_like(s.node_v)
             flange_damping_forces(m.node_mass, m.node_free, s.node_x, s.node_v,
-                                self.flange_damping_per_s, self.flange_radius_m,
-                                self._damping_force, s.node_ext_force)
+                                  self.flange_damping_per_s, self.flange_radius_m,
+                                  self._damping_force, s.node_ext_force)
 
     def apply_plyply(self, solver) -> None:
         """Contact between neighbouring plies (both ways)."""
@@ -516,9 +516,8 @@ LEGACY_DEFAULTS = {
         raw.get("process", {}).get("punch_stroke_mm", 50.0) / 50.0),
     ("numerics", "flange_damping_per_s"): lambda raw: 0.0,
 }
-"""Values that runs written before a key existed (or was always written) used: a
-resolved config.toml that lacks the key is resumed with them, not with today's
-default."""
+"""What runs used before config.toml named these keys: a resolved config.toml without
+one resumes with this value, not with today's default."""
 
 
 def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
