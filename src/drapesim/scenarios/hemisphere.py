@@ -267,7 +267,8 @@ class FormingStage:
     flange_radius_m: float = 0.0
     """Radius [m] beyond which a node lies under the flat of the blank holder (hole
     radius + edge radius): the region the damping acts on."""
-    _damping_force: np.ndarray | None = None
+    _damping_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """Flange damping force per node [n, 3] (N) of the current step (sized in build)."""
 
     def blank_holder_force_N(self, t: float) -> float:
         """Schedule in punch displacement, ramped up smoothly during clamping."""
@@ -289,8 +290,6 @@ class FormingStage:
         self._reaction_N = -float(np.sum(self.upper.force_z))
         if self.flange_damping_per_s > 0.0:
             m, s = solver.model, solver.state
-            if self._damping_force is None:
-                self._damping_force = np.zeros_like(s.node_v)
             flange_damping_forces(m.node_mass, m.node_free, s.node_x, s.node_v,
                                   self.flange_damping_per_s, self.flange_radius_m,
                                   self._damping_force, s.node_ext_force)
@@ -418,6 +417,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         flange_damping_per_s=num.flange_damping_per_s, flange_radius_m=(
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet))
+    stage._damping_force = np.zeros((n, 3))
     if num.flange_damping_per_s * model.time_step_s > 0.1:
         raise InputError(f"flange damping of {num.flange_damping_per_s:g} /s is too strong for "
                          f"the time step of {model.time_step_s * 1e6:.3g} µs: keep "
