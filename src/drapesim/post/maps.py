@@ -10,6 +10,20 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
+_OUTLINE_STYLES = ("--", ":", "-.")
+"""Line style of the first, second, third tool outline: the punch (50 mm) and the hole
+(52 mm) of the reference case lie 2 mm apart, too close for labels on the circles."""
+
+
+def _draw_outlines(ax, outlines_mm) -> None:
+    """Circles (radius in mm, label) about the axis, told apart by line style and named
+    in a legend."""
+    for k, (radius, name) in enumerate(outlines_mm):
+        ax.add_patch(Circle((0, 0), radius, fill=False, lw=0.9, color="k", label=name,
+                            ls=_OUTLINE_STYLES[k % len(_OUTLINE_STYLES)]))
+    if len(outlines_mm):
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+
 
 def top_view_map(node_x_m: np.ndarray, elem_nodes: np.ndarray, values: np.ndarray, *,
                  title: str, label: str, outlines_mm: list[tuple[float, str]] = (),
@@ -26,9 +40,7 @@ def top_view_map(node_x_m: np.ndarray, elem_nodes: np.ndarray, values: np.ndarra
     coll = PolyCollection(polys, array=values, cmap=cmap, edgecolors="none")
     coll.set_clim(-lim, lim)
     ax.add_collection(coll)
-    for radius, name in outlines_mm:
-        ax.add_patch(Circle((0, 0), radius, fill=False, ls="--", lw=0.9, color="k"))
-        ax.annotate(name, (radius * 0.71, radius * 0.71), fontsize=7)
+    _draw_outlines(ax, outlines_mm)
     ax.set_xlim(xy[:, 0].min(), xy[:, 0].max())
     ax.set_ylim(xy[:, 1].min(), xy[:, 1].max())
     ax.set_aspect("equal")
@@ -60,8 +72,7 @@ def defect_map(node_x_m: np.ndarray, elem_nodes: np.ndarray, classes: np.ndarray
                               cmap=ListedColormap(colours), edgecolors="none")
         coll.set_clim(-0.5, 2.5)
         ax.add_collection(coll)
-        for radius, _name in outlines_mm:
-            ax.add_patch(Circle((0, 0), radius, fill=False, ls="--", lw=0.9, color="k"))
+        _draw_outlines(ax, outlines_mm)
         ax.set_xlim(xy[:, 0].min(), xy[:, 0].max())
         ax.set_ylim(xy[:, 1].min(), xy[:, 1].max())
         ax.set_aspect("equal")
