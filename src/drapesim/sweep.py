@@ -223,6 +223,19 @@ def read_sweep(out_dir) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def split_varied_keys(rows: list[dict]) -> tuple[list[str], dict[str, str]]:
+    """The config keys (dotted, columns of sweep.csv) of ``rows``: those whose value
+    differs between rows, in column order, and those held at one value in every row
+    (key → value), such as settings pinned by a single-valued --vary. When no key varies
+    (one row), every key counts as varied, so that the variant keeps its label."""
+    fixed = {"run_folder", "status", "ran_in_this_sweep"}
+    keys = [k for k in rows[0] if "." in k and k not in fixed]
+    varied = [k for k in keys if len({r[k] for r in rows}) > 1]
+    if not varied:
+        return keys, {}
+    return varied, {k: rows[0][k] for k in keys if k not in varied}
+
+
 def plot_sweep(out_dir) -> list[Path]:
     """sweep_boxplot.png (shear distribution of each variant at its last frame, ply 1:
     box p25–p75 with the median, whiskers p5–p95, the extremes as points) and
@@ -238,8 +251,8 @@ def plot_sweep(out_dir) -> list[Path]:
     rows = [r for r in read_sweep(out) if r["status"] == "ok"]
     if not rows:
         raise InputError("no finished variant to plot", path=out / SWEEP_CSV)
-    fixed = {"run_folder", "status", "ran_in_this_sweep"}
-    keys = [k for k in rows[0] if "." in k and k not in fixed]
+    keys, constant = split_varied_keys(rows)
+    held = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in constant.items())
     labels, stats, pos, neg = [], [], [], []
     for r in rows:
         summary = json.loads((out / r["run_folder"] / "summary.json").read_text())
@@ -256,7 +269,8 @@ def plot_sweep(out_dir) -> list[Path]:
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_ylabel("signed shear angle [deg]")
     ax.set_title("Shear angles inside the hole, ply 1, last frame (box p25–p75, median, "
-                 "whiskers p5–p95, points: extremes)", fontsize=9)
+                 "whiskers p5–p95, points: extremes)" + (f"\n{held} in every variant"
+                                                         if held else ""), fontsize=9)
     ax.tick_params(axis="x", labelsize=8)
     paths = [save_figure(fig, out / "sweep_boxplot.png")]
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -272,7 +286,8 @@ def plot_sweep(out_dir) -> list[Path]:
     ax.plot(x, neg, "s-", label="max negative")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("shear angle [deg]")
-    ax.set_title("Extreme shear over the sweep (all plies, last frame)", fontsize=10)
+    ax.set_title("Extreme shear over the sweep (all plies, last frame)"
+                 + (f"\n{held} in every variant" if held else ""), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     paths.append(save_figure(fig, out / "sweep_max_shear.png"))
