@@ -258,7 +258,9 @@ def plot_sweep(out_dir) -> list[Path]:
         summary = json.loads((out / r["run_folder"] / "summary.json").read_text())
         frame = summary["frames"][-1]
         s = frame["plies"][0]["shear_deg"]
-        labels.append("\n".join(f"{k.split('.')[-1]}={r[k]}" for k in keys))
+        # one varied key: its values on the axis and its name below it
+        labels.append(r[keys[0]] if len(keys) == 1 else
+                      "\n".join(f"{k.split('.')[-1]}={r[k]}" for k in keys))
         stats.append({"med": s["median"], "q1": s["p25"], "q3": s["p75"],
                       "whislo": s["p5"], "whishi": s["p95"],
                       "fliers": [s["max_negative"], s["max_positive"]], "label": labels[-1]})
@@ -272,6 +274,8 @@ def plot_sweep(out_dir) -> list[Path]:
                  "whiskers p5–p95, points: extremes)" + (f"\n{held} in every variant"
                                                          if held else ""), fontsize=9)
     ax.tick_params(axis="x", labelsize=8)
+    if len(keys) == 1:
+        ax.set_xlabel(keys[0])
     paths = [save_figure(fig, out / "sweep_boxplot.png")]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     if len(keys) == 1:
