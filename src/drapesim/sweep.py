@@ -253,6 +253,7 @@ def plot_sweep(out_dir) -> list[Path]:
         raise InputError("no finished variant to plot", path=out / SWEEP_CSV)
     keys, constant = split_varied_keys(rows)
     held = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in constant.items())
+    held_line = f"\n{held} in every variant" if held else ""
     labels, stats, pos, neg = [], [], [], []
     for r in rows:
         summary = json.loads((out / r["run_folder"] / "summary.json").read_text())
@@ -271,8 +272,7 @@ def plot_sweep(out_dir) -> list[Path]:
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_ylabel("signed shear angle [deg]")
     ax.set_title("Shear angles inside the hole, ply 1, last frame (box p25–p75, median, "
-                 "whiskers p5–p95, points: extremes)" + (f"\n{held} in every variant"
-                                                         if held else ""), fontsize=9)
+                 "whiskers p5–p95, points: extremes)" + held_line, fontsize=9)
     ax.tick_params(axis="x", labelsize=8)
     if len(keys) == 1:
         ax.set_xlabel(keys[0])
@@ -290,8 +290,8 @@ def plot_sweep(out_dir) -> list[Path]:
     ax.plot(x, neg, "s-", label="max negative")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("shear angle [deg]")
-    ax.set_title("Extreme shear over the sweep (all plies, last frame)"
-                 + (f"\n{held} in every variant" if held else ""), fontsize=10)
+    ax.set_title("Extreme shear over the sweep (all plies, last frame)" + held_line,
+                 fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     paths.append(save_figure(fig, out / "sweep_max_shear.png"))
