@@ -314,9 +314,11 @@ def picture_frame(
                "element-cycle)")
     _out.print(f"F_norm RMSE against the law: {summary['rmse_percent']:.2f} % of peak; "
                f"max shear {summary['max_shear_rad']:+.3f} rad")
-    _out.print(f"energy balance error {summary['energy_balance_error_percent']:.3f} %, "
-               f"kinetic/internal {summary['kinetic_to_internal_max_percent']:.2f} %, "
-               f"hourglass/internal {summary['hourglass_to_internal_max_percent']:.2f} %")
+    _out.print(_energy_line(summary["energy_balance_error_percent"],
+                            summary["kinetic_to_internal_max_percent"],
+                            summary["hourglass_to_internal_max_percent"],
+                            summary["ratios_from_displacement_mm"], "mm of cross-head travel"))
+    _print_warnings(summary["warnings"])
     _out.print(f"results in {out}")
 
 
@@ -427,10 +429,31 @@ def form(
                    + "; flange corners (mean) "
                    + ", ".join(f"{p['shear_deg_at_corners']['mean']:+.1f}°"
                                for p in frame["plies"]), markup=False)
-    _out.print(f"energy balance error {e['balance_error_percent']:.2f} %, kinetic/internal "
-               f"{e['kinetic_to_internal_max_percent']:.1f} %, hourglass/internal "
-               f"{e['hourglass_to_internal_max_percent']:.1f} %")
+    _out.print(f"peak punch force {summary['peak_punch_force_N']:.0f} N at "
+               f"{summary['peak_punch_force_at_mm']:.1f} mm")
+    _out.print(_energy_line(e["balance_error_percent"], e["kinetic_to_internal_max_percent"],
+                            e["hourglass_to_internal_max_percent"], e["ratios_from_punch_mm"],
+                            "mm of punch travel"))
+    _print_warnings(summary["warnings"])
     _out.print(f"results in {out}")
+
+
+def _percent(value: float | None, digits: int) -> str:
+    return "not applicable" if value is None else f"{value:.{digits}f} %"
+
+
+def _energy_line(balance: float | None, kinetic: float | None, hourglass: float | None,
+                 ratios_from: float | None, unit: str) -> str:
+    """The closing energy line: the ratios say from where they were judged (spec §4: past
+    the first 10 % of the motion, once the internal energy means something)."""
+    since = "" if ratios_from is None else f" (ratios from {ratios_from:.3g} {unit} on)"
+    return (f"energy balance error {_percent(balance, 2)}, kinetic/internal "
+            f"{_percent(kinetic, 1)}, hourglass/internal {_percent(hourglass, 1)}{since}")
+
+
+def _print_warnings(warnings: list[str]) -> None:
+    for line in warnings:
+        _err.print(f"warning: {line}", markup=False)
 
 
 @app.command()

@@ -127,6 +127,16 @@ class NumericsSection(_Strict):
     energy_balance_limit_percent: float = Field(
         default=10.0, gt=0.0, le=100.0, description="energy-balance error that stops the "
         "run as unstable (reference runs stay below 2 %)")
+    kinetic_to_internal_limit_percent: float = Field(
+        default=5.0, gt=0.0, description="quality criterion (spec §4): a larger "
+        "kinetic/internal energy ratio is warned about at the end and marked in the report")
+    hourglass_to_internal_limit_percent: float = Field(
+        default=5.0, gt=0.0, description="quality criterion (spec §4) for the hourglass "
+        "energy, warned about and marked like the kinetic one")
+    energy_balance_warning_percent: float = Field(
+        default=1.0, gt=0.0, le=100.0, description="energy-balance error warned about at "
+        "the end and marked in the report (the run stops only at "
+        "energy_balance_limit_percent)")
     max_node_speed_m_per_s: float = Field(
         default=200.0, gt=0.0, description="a fabric node faster than this stops the run "
         "as unstable (runaway kinetic energy; the punch moves at about 1 m/s, stick–slip "

@@ -22,6 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
+from drapesim.criteria import QualityLimits  # noqa: F401 (re-exported)
 from drapesim.errors import InputError
 from drapesim.kernels.integrate import advance_affine, gather_and_advance, kinetic_energy
 from drapesim.kernels.membrane import FLAG_COLLAPSED, element_fields, membrane_corner_forces
@@ -134,20 +135,49 @@ class EnergySample:
         return 0.0 if scale == 0.0 else 100.0 * abs(self.input_J - total) / scale
 
 
+MEANINGFUL_INTERNAL_FRACTION = 1e-4
+"""Energy ratios are judged only where the internal energy has reached this fraction of
+its largest value in the run: far below it, kinetic/internal divides by almost nothing
+(a 20 mm stroke read 573,019 % at 2 mm of punch travel, with 1e-9 J stored). The
+reference case holds 1.4e-4 of its final internal energy at 10 % of the stroke, where
+spec §4 starts judging, so its figures are judged as before."""
+
+
+def ratio_window(energies: list[EnergySample], after: np.ndarray,
+                 fraction: float = MEANINGFUL_INTERNAL_FRACTION) -> np.ndarray:
+    """Mask of the samples at which energy ratios mean something: selected by ``after``
+    (e.g. past the first 10 % of the prescribed motion, spec §4) and from the first
+    sample on whose internal energy reaches ``fraction`` of the run's largest."""
+    internal = np.array([e.internal_J for e in energies])
+    window = np.asarray(after, dtype=bool).copy()
+    top = float(internal.max()) if internal.size else 0.0
+    reached = internal >= fraction * top if top > 0.0 else np.zeros_like(window)
+    first = int(np.argmax(reached)) if reached.any() else internal.size
+    window[:first] = False
+    return window
+
+
 def energy_ratio_maxima(energies: list[EnergySample], after: np.ndarray) -> dict:
-    """Maxima over the samples selected by ``after`` (a mask, e.g. past the first 10 % of
-    the prescribed motion) of kinetic/internal and hourglass/internal (%) and of the
-    balance error (%)."""
+    """Maxima of kinetic/internal and hourglass/internal (%) over ``ratio_window`` and of
+    the balance error (%) over the samples selected by ``after`` (a mask, e.g. past the
+    first 10 % of the prescribed motion). A ratio is None (not applicable) when no sample
+    qualifies; ``ratios_from_sample`` is the first sample judged (None likewise)."""
     kin = np.array([e.kinetic_J for e in energies])
     internal = np.array([e.internal_J for e in energies])
     hg = np.array([e.hourglass_J for e in energies])
     balance = np.array([e.balance_error_percent for e in energies])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_ratio = np.where(internal > 0, kin / internal, np.inf)
-        h_ratio = np.where(internal > 0, hg / internal, np.inf)
-    return {"kinetic_to_internal_max_percent": 100.0 * float(k_ratio[after].max()),
-            "hourglass_to_internal_max_percent": 100.0 * float(h_ratio[after].max()),
-            "balance_error_percent": float(balance[after].max())}
+    window = ratio_window(energies, after)
+    if window.any():
+        k_max = 100.0 * float((kin[window] / internal[window]).max())
+        h_max = 100.0 * float((hg[window] / internal[window]).max())
+        first = int(np.argmax(window))
+    else:
+        k_max = h_max = first = None
+    after = np.asarray(after, dtype=bool)
+    return {"kinetic_to_internal_max_percent": k_max,
+            "hourglass_to_internal_max_percent": h_max,
+            "balance_error_percent": float(balance[after].max()) if after.any() else None,
+            "ratios_from_sample": first}
 
 
 @dataclass

@@ -94,12 +94,17 @@ def run_variant(config_dict: dict, run_dir: str, numba_threads: int) -> dict:
     return hemisphere.run(cfg, fabric, Path(run_dir), progress=False)
 
 
+def _rounded(value: float | None, digits: int) -> float | None:
+    """None stays None: a ratio that was not applicable (a stroke too short for it)."""
+    return None if value is None else round(value, digits)
+
+
 def headline(summary: dict) -> dict:
     """The sweep table's figures of one run summary."""
     row = {"wall_s": round(summary["wall_s"], 2),
-           "kinetic_to_internal_max_percent": round(
+           "kinetic_to_internal_max_percent": _rounded(
                summary["energy"]["kinetic_to_internal_max_percent"], 3),
-           "balance_error_percent": round(summary["energy"]["balance_error_percent"], 4)}
+           "balance_error_percent": _rounded(summary["energy"]["balance_error_percent"], 4)}
     for frame in summary["frames"]:
         label = f"{frame['punch_mm']:g}mm"
         row[f"max_positive_shear_deg_{label}"] = round(

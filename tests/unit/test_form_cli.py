@@ -97,6 +97,18 @@ def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
     assert col["balance_error_percent"][after].max() == pytest.approx(
         s["energy"]["balance_error_percent"], rel=1e-5, abs=1e-9)
     assert col["input_J"][-1] == pytest.approx(s["energy"]["input_J"], rel=1e-5)
+    # the peak punch force and where it occurs, from the same histories (issue 21)
+    k = int(np.argmax(col["punch_force_N"]))
+    assert s["peak_punch_force_N"] == pytest.approx(col["punch_force_N"][k], rel=1e-5)
+    assert s["peak_punch_force_at_mm"] == pytest.approx(col["punch_mm"][k], rel=1e-5)
+    assert s["peak_punch_force_N"] >= max(f["punch_force_N"] for f in s["frames"])
+    # the run's own limits are kept, and each exceeded one is warned about
+    assert s["limits"]["kinetic_to_internal_percent"] == 5.0
+    assert s["limits"]["balance_error_stop_percent"] == 10.0
+    exceeded = s["energy"]["hourglass_to_internal_max_percent"] > 5.0
+    assert any("hourglass" in w for w in s["warnings"]) == exceeded
+    assert ("warning: hourglass" in result.stderr) == exceeded
+    assert s["energy"]["ratios_from_punch_mm"] >= 1.0
 
 
 def test_form_refuses_a_punch_that_does_not_fit(tmp_path):

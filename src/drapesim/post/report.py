@@ -10,6 +10,7 @@ import tomllib
 from datetime import datetime
 from pathlib import Path
 
+from drapesim.criteria import QualityLimits
 from drapesim.errors import InputError
 
 STYLE = """
@@ -43,7 +44,7 @@ def _table(header: list[str], rows: list[list], left: int = 1) -> str:
 def _check(value: float | None, limit: float) -> str:
     if value is None:
         return "–"
-    mark = "ok" if value < limit else "bad"
+    mark = "ok" if value <= limit else "bad"
     return f'<span class="{mark}">{value:.2f} %</span> (limit {limit:g} %)'
 
 
@@ -117,10 +118,16 @@ def render(run_dir: Path, comparison: dict | None = None,
     parts.append(_table(["", ""], rows, left=2))
 
     parts.append("<h2>Energy checks</h2>")
-    parts.append("<p>Maxima after the first 10 % of the stroke. Kinetic/internal: "
-                 f"{_check(e.get('kinetic_to_internal_max_percent'), 5)}; hourglass/"
-                 f"internal: {_check(e.get('hourglass_to_internal_max_percent'), 5)}; "
-                 f"energy balance error: {_check(e.get('balance_error_percent'), 2)}; "
+    # the run's own limits (summaries written before they were stored: the defaults)
+    limits = {**QualityLimits().as_dict(), **summary.get("limits", {})}
+    since = e.get("ratios_from_punch_mm")
+    window = ("after the first 10 % of the stroke" if since is None else
+              f"from {since:.3g} mm of punch travel on (past the first 10 % of the stroke, "
+              "once the internal energy reached 0.01 % of its largest value)")
+    parts.append(f"<p>Maxima {window}. Kinetic/internal: "
+                 f"{_check(e.get('kinetic_to_internal_max_percent'), limits['kinetic_to_internal_percent'])}; "  # noqa: E501
+                 f"hourglass/internal: {_check(e.get('hourglass_to_internal_max_percent'), limits['hourglass_to_internal_percent'])}; "  # noqa: E501
+                 f"energy balance error: {_check(e.get('balance_error_percent'), limits['balance_error_percent'])}; "  # noqa: E501
                  f"friction dissipation {e.get('friction_dissipation_J', 0):.2f} J of "
                  f"{e.get('input_J', 0):.2f} J put in.</p>")
     pair = [p for p in ("energies.png", "forces.png") if (run_dir / p).is_file()]

@@ -851,6 +851,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         Diagnostics,
         ExplicitSolver,
         HeldNodes,
+        QualityLimits,
         RunInterrupted,
         SimulationUnstable,
         energy_ratio_maxima,
@@ -937,7 +938,14 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     kin = np.array([e.kinetic_J for e in energies])
     internal = np.array([e.internal_J for e in energies])
     hg = np.array([e.hourglass_J for e in energies])
-    save_figure(history_plot(punch, {"punch force": np.array([r[2] for r in rows]),
+    forces_N = np.array([r[2] for r in rows])
+    peak = int(np.argmax(forces_N))
+    ratios = energy_ratio_maxima(energies, after)
+    limits = QualityLimits(
+        kinetic_to_internal_percent=config.numerics.kinetic_to_internal_limit_percent,
+        hourglass_to_internal_percent=config.numerics.hourglass_to_internal_limit_percent,
+        balance_error_percent=config.numerics.energy_balance_warning_percent)
+    save_figure(history_plot(punch, {"punch force": forces_N,
                                      "blank-holder force": np.array([r[3] for r in rows])},
                              xlabel="punch displacement [mm]", ylabel="force [N]",
                              title="Punch and blank-holder forces"), out / "forces.png")
@@ -964,8 +972,12 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "added_mass_percent": m.added_mass_percent,
         "material": fabric.name,
         "resumed": checkpoint is not None,
+        "peak_punch_force_N": float(forces_N[peak]),
+        "peak_punch_force_at_mm": float(punch[peak]),
         "energy": {
-            **energy_ratio_maxima(energies, after),
+            **ratios,
+            "ratios_from_punch_mm": (None if ratios["ratios_from_sample"] is None
+                                     else float(punch[ratios["ratios_from_sample"]])),
             "friction_dissipation_J": su.stage.friction_dissipation_J(),
             "flange_damping_J": su.stage.flange_damping_loss_J,
             "flange_damping_percent_of_input": 100.0 * su.stage.flange_damping_loss_J
@@ -973,6 +985,9 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
             "input_J": energies[-1].input_J,
         },
         "flange_damping_per_s": config.numerics.flange_damping_per_s,
+        "limits": {**limits.as_dict(),
+                   "balance_error_stop_percent": config.numerics.energy_balance_limit_percent},
+        "warnings": limits.warnings(ratios),
         "frames": recorder.frames,
     }
     write_json(out / "summary.json", summary)
@@ -987,14 +1002,19 @@ HISTORY_COLUMNS = ("time_s", "punch_mm", "punch_force_N", "blank_holder_force_N"
                    "kinetic_to_internal_percent")
 """Columns of history.csv: one row per output step. The blank-holder force is the
 schedule's; platen_z_mm the force-controlled platen's travel from its start (+ up);
-kinetic_to_internal_percent is empty while the internal energy is zero."""
+kinetic_to_internal_percent is empty (not applicable) until the internal energy has reached
+0.01 % of its largest value (drapesim.solver.ratio_window)."""
 
 
 def history_csv(rows) -> str:
     """The run's histories (``_Recorder.rows``) as CSV text with HISTORY_COLUMNS."""
+    from drapesim.solver import ratio_window
+
     lines = [",".join(HISTORY_COLUMNS)]
-    for t, punch_mm, punch_N, bhf_N, platen_mm, e in rows:
-        ratio = f"{100.0 * e.kinetic_J / e.internal_J:.6g}" if e.internal_J > 0 else ""
+    meaningful = ratio_window([r[5] for r in rows], np.ones(len(rows), dtype=bool))
+    for (t, punch_mm, punch_N, bhf_N, platen_mm, e), judged in zip(rows, meaningful,
+                                                                   strict=True):
+        ratio = f"{100.0 * e.kinetic_J / e.internal_J:.6g}" if judged else ""
         lines.append(",".join([f"{t:.9g}", f"{punch_mm:.6g}", f"{punch_N:.6g}",
                                f"{bhf_N:.6g}", f"{platen_mm:.6g}", f"{e.input_J:.6g}",
                                f"{e.internal_J:.6g}", f"{e.kinetic_J:.6g}",

@@ -293,7 +293,7 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
     from drapesim.io.results import prepare_out_dir, save_figure, write_json, write_text
     from drapesim.io.vtk import membrane_fields, write_vtu
     from drapesim.post.plots import plot_energies, plot_picture_frame
-    from drapesim.solver import ExplicitSolver, energy_ratio_maxima
+    from drapesim.solver import ExplicitSolver, QualityLimits, energy_ratio_maxima
 
     wall0 = time.perf_counter()
     su = setup(fabric, direction, element_size_mm=element_size_mm,
@@ -316,6 +316,8 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
     e = stats.energies
     after = _after_travel(d)
     ratios = energy_ratio_maxima(e, after)
+    # the test is quasi-static: its default ramp is chosen for kinetic/internal < 1 %
+    limits = QualityLimits(kinetic_to_internal_percent=1.0)
     kin = np.array([x.kinetic_J for x in e])
     internal = np.array([x.internal_J for x in e])
     hg = np.array([x.hourglass_J for x in e])
@@ -349,6 +351,10 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
         "energy_balance_error_percent": ratios["balance_error_percent"],
         "kinetic_to_internal_max_percent": ratios["kinetic_to_internal_max_percent"],
         "hourglass_to_internal_max_percent": ratios["hourglass_to_internal_max_percent"],
+        "ratios_from_displacement_mm": (None if ratios["ratios_from_sample"] is None
+                                        else float(d[ratios["ratios_from_sample"]])),
+        "limits": limits.as_dict(),
+        "warnings": limits.warnings(ratios),
         "square_shear_std_deg_max": float(std_interior[after].max()),
         "time_step_s": su.model.time_step_s,
         "duration_s": su.control.duration_s,

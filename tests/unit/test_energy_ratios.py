@@ -1,0 +1,82 @@
+"""Energy ratios are judged only where they mean something, and exceeded criteria are
+named (issue 21: a 20 mm stroke read kinetic/internal 573,019 % at 2 mm of travel)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drapesim.criteria import QualityLimits
+from drapesim.solver import EnergySample, energy_ratio_maxima, ratio_window
+
+
+def _samples(stored_J, kinetic_J):
+    return [EnergySample(time_s=float(k), external_J=s + q, kinetic_J=q, stored_J=s,
+                         hourglass_J=0.02 * s, dissipated_J=0.0)
+            for k, (s, q) in enumerate(zip(stored_J, kinetic_J, strict=True))]
+
+
+def test_a_ratio_over_almost_no_internal_energy_is_not_judged():
+    # sample 1 lies past the first 10 % of the motion but stores 1e-9 J of a 1 J run:
+    # its kinetic/internal (1e5 %) says nothing about the run
+    stored = [0.0, 1e-9, 0.02, 0.5, 1.0]
+    kinetic = [0.0, 1e-6, 0.0004, 0.01, 0.03]
+    energies = _samples(stored, kinetic)
+    after = np.array([False, True, True, True, True])
+    window = ratio_window(energies, after)
+    assert window.tolist() == [False, False, True, True, True]
+    ratios = energy_ratio_maxima(energies, after)
+    assert ratios["kinetic_to_internal_max_percent"] == pytest.approx(3.0)
+    assert ratios["hourglass_to_internal_max_percent"] == pytest.approx(2.0)
+    assert ratios["ratios_from_sample"] == 2
+
+
+def test_ratios_are_not_applicable_without_internal_energy():
+    energies = _samples([0.0, 0.0, 0.0], [0.0, 1e-3, 2e-3])
+    ratios = energy_ratio_maxima(energies, np.array([False, True, True]))
+    assert ratios["kinetic_to_internal_max_percent"] is None
+    assert ratios["hourglass_to_internal_max_percent"] is None
+    assert ratios["ratios_from_sample"] is None
+
+
+def test_every_exceeded_criterion_gets_a_warning():
+    limits = QualityLimits()
+    fine = {"kinetic_to_internal_max_percent": 4.9, "hourglass_to_internal_max_percent": 5.0,
+            "balance_error_percent": 0.3}
+    assert limits.warnings(fine) == []
+    bad = {"kinetic_to_internal_max_percent": 6.4, "hourglass_to_internal_max_percent": 39.2,
+           "balance_error_percent": 1.5}
+    lines = limits.warnings(bad)
+    assert len(lines) == 3
+    assert "6.40 %" in lines[0] and "5 % limit" in lines[0]
+    assert "hourglass" in lines[1] and "energy balance" in lines[2]
+    assert limits.warnings({"kinetic_to_internal_max_percent": None,
+                            "hourglass_to_internal_max_percent": None,
+                            "balance_error_percent": None}) == []
+
+
+def _summary(**extra):
+    return {"element_size_mm": 10.0, "elements": 1800, "plies": 2, "steps": 1000,
+            "wall_s": 10.0, "ns_per_element_cycle": 50.0, "frames": [],
+            "energy": {"kinetic_to_internal_max_percent": 2.0,
+                       "hourglass_to_internal_max_percent": 3.0,
+                       "balance_error_percent": 0.8, "ratios_from_punch_mm": 5.0},
+            **extra}
+
+
+def test_the_report_judges_a_run_by_its_own_limits(tmp_path):
+    import json
+
+    from drapesim.post.report import render
+
+    run = tmp_path / "run"
+    run.mkdir()
+    strict = {"kinetic_to_internal_percent": 5.0, "hourglass_to_internal_percent": 5.0,
+              "balance_error_percent": 0.5}
+    (run / "summary.json").write_text(json.dumps(_summary(limits=strict)))
+    page = render(run)
+    assert '<span class="bad">0.80 %</span> (limit 0.5 %)' in page
+    assert "from 5 mm of punch travel on" in page
+    # a summary written before the limits were stored: the defaults (1 %)
+    (run / "summary.json").write_text(json.dumps(_summary()))
+    assert '<span class="ok">0.80 %</span> (limit 1 %)' in render(run)
