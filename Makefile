@@ -16,13 +16,14 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # The main job on its built-in default: the hemisphere reference case (two NCF plies,
-# spec §5.2) at the default element size, results and plots in results/hemisphere.
+# spec §5.2) at the default element size, results and plots in results/hemisphere
+# (--overwrite: a second `make demo` replaces the first one's results).
 demo: setup
-	$(BIN)/drapesim form --out results/hemisphere
+	$(BIN)/drapesim form --out results/hemisphere --overwrite
 
 # The calibration of the example picture-frame campaign (synthetic data).
 demo-characterise: setup
-	$(BIN)/drapesim characterise examples/picture_frame/manifest.toml --out results/characterise
+	$(BIN)/drapesim characterise examples/picture_frame/manifest.toml --out results/characterise --overwrite
 
 test: setup
 	$(BIN)/python -m pytest

@@ -15,8 +15,10 @@ from rich.console import Console
 from drapesim import __version__
 from drapesim.errors import InputError
 
-_err = Console(stderr=True, highlight=False, soft_wrap=True)
-_out = Console(highlight=False, soft_wrap=True)
+# user text (paths, CSV headers, TOML keys) must print as written: no markup, no emoji
+# codes (":x:" in a path stays ":x:")
+_err = Console(stderr=True, highlight=False, soft_wrap=True, markup=False, emoji=False)
+_out = Console(highlight=False, soft_wrap=True, markup=False, emoji=False)
 
 EXIT_INPUT_ERROR = 2
 EXIT_UNSTABLE = 3
@@ -65,7 +67,16 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain help: brackets in docstrings ("[[test]]", "[checkpoint] every_min") are text,
+    # not rich markup, and click rewraps each paragraph to the terminal's width
+    rich_markup_mode=None,
 )
+
+
+OverwriteOption = Annotated[bool, typer.Option(
+    "--overwrite", help="Replace the results of an earlier run in OUT (removed first).")]
+ForceOption = Annotated[bool, typer.Option(
+    "--force", help="Run even where the memory estimate exceeds the available memory.")]
 
 
 def user_errors(func):
@@ -77,6 +88,11 @@ def user_errors(func):
             return func(*args, **kwargs)
         except InputError as exc:
             _err.print(f"error: {exc}", markup=False)
+            raise typer.Exit(EXIT_INPUT_ERROR) from None
+        except (PermissionError, IsADirectoryError, NotADirectoryError) as exc:
+            # a file the user named that cannot be read (or written): their side, one line
+            where = f"{exc.filename}: " if exc.filename else ""
+            _err.print(f"error: {where}{exc.strerror or exc}", markup=False)
             raise typer.Exit(EXIT_INPUT_ERROR) from None
 
     return wrapper
@@ -103,6 +119,7 @@ def characterise(
                                              "CSV files ([frame], [[test]]).")],
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
         "results/characterise"),
+    overwrite: OverwriteOption = False,
 ):
     """Calibrate a fabric from raw picture-frame tests (spec §2).
 
@@ -110,8 +127,11 @@ def characterise(
     summary.json to OUT.
     """
     from drapesim.characterise import characterise as run
+    from drapesim.io.outdir import CHARACTERISE_RESULTS, owned_out_dir
 
-    summary = run(manifest, out)
+    with owned_out_dir(out, command="characterise", results=CHARACTERISE_RESULTS,
+                       overwrite=overwrite):
+        summary = run(manifest, out)
     st = summary["stitch"]
     coeffs = ", ".join(f"{c:.2f}" for c in summary["yarn_rotation"]["coefficients_N_per_m"])
     _out.print(f"tests used: {summary['tests_used']}, rejected: "
@@ -139,22 +159,26 @@ def compare_grid(
     register: Annotated[bool, typer.Option(
         "--register", help="Fit the measured grid rigidly onto the simulated one before "
         "measuring distances (default: the common tool frame).")] = False,
+    overwrite: OverwriteOption = False,
 ):
     """Compare a simulated GSA grid with measured ones (spec §8).
 
     Writes distance.png, shear_difference.png, densities.png and summary.json to OUT.
     """
-    from drapesim.io.results import prepare_out_dir, write_json
+    from drapesim.io.outdir import COMPARE_GRID_RESULTS, owned_out_dir
+    from drapesim.io.results import write_json
     from drapesim.post.compare import compare, plots, read_grid_csv
 
     sim = read_grid_csv(simulated)
     meas = [read_grid_csv(m) for m in measured]
-    result = compare(sim, meas, register=register)
-    out_dir = prepare_out_dir(out)
-    plots(result, out_dir)
-    summary = {"simulated": str(simulated), "measured": [str(m) for m in measured],
-               **result.summary}
-    write_json(out_dir / "summary.json", summary)
+    result = compare(sim, meas, register=register,
+                     measured_names=[str(m) for m in measured])
+    with owned_out_dir(out, command="compare-grid", results=COMPARE_GRID_RESULTS,
+                       overwrite=overwrite) as out_dir:
+        plots(result, out_dir)
+        summary = {"simulated": str(simulated), "measured": [str(m) for m in measured],
+                   **result.summary}
+        write_json(out_dir / "summary.json", summary)
     s = result.summary
     _out.print(f"points compared: {s['points_compared']}; distance mean "
                f"{s['distance_mm']['mean']:.2f} mm, max {s['distance_mm']['max']:.2f} mm")
@@ -174,24 +198,42 @@ def report(
     measured: Annotated[list[Path] | None, typer.Option(
         "--measured", help="Measured grid CSV (repeat the option for repeats); compared "
         "with the simulated grid of --ply at the last frame.")] = None,
-    ply: Annotated[int, typer.Option("--ply", help="Ply whose grid is compared.")] = 1,
+    ply: Annotated[int | None, typer.Option(
+        "--ply", help="Ply whose grid is compared with --measured (default 1).")] = None,
 ):
     """Write RUN_DIR/report.html: one self-contained page (figures embedded) with the
     set-up, energy checks, shear statistics and maps, defect maps and areas, and the
     grid comparison when measured grids are given."""
+    from drapesim.io.outdir import owned_out_dir
+    from drapesim.post.report import missing_inputs, read_run
+
+    if ply is not None and not measured:
+        raise InputError("--ply selects the grid compared with --measured; give "
+                         "--measured too (or drop --ply)")
+    summary, _, _ = read_run(run_dir)
+    ply = 1 if ply is None else ply
+    nplies = len(summary["frames"][-1]["plies"]) if summary["frames"] else 0
+    if measured and not 1 <= ply <= nplies:
+        raise InputError(f"--ply must lie in 1..{nplies} (got {ply})")
+    for name in missing_inputs(run_dir, summary):
+        _err.print(f"warning: {run_dir / name} is missing; the report leaves it out",
+                   markup=False)
+    with owned_out_dir(run_dir, command="report", results=(), resume=True):
+        _write_report(run_dir, summary, measured, ply)
+
+
+def _write_report(run_dir: Path, summary: dict, measured: list[Path] | None,
+                  ply: int) -> None:
     from drapesim.io.results import write_json, write_text
     from drapesim.post.compare import compare, plots, read_grid_csv
-    from drapesim.post.report import read_run, render
+    from drapesim.post.report import render
 
-    summary, _, _ = read_run(run_dir)
     comparison = comparison_dir = None
     if measured:
-        nplies = len(summary["frames"][-1]["plies"])
-        if not 1 <= ply <= nplies:
-            raise InputError(f"--ply must lie in 1..{nplies} (got {ply})")
         last = summary["frames"][-1]["punch_mm"]
         sim_path = run_dir / f"grid_ply{ply}_{last:g}mm.csv"
-        result = compare(read_grid_csv(sim_path), [read_grid_csv(m) for m in measured])
+        result = compare(read_grid_csv(sim_path), [read_grid_csv(m) for m in measured],
+                         measured_names=[str(m) for m in measured])
         comparison_dir = run_dir / "grid_comparison"
         comparison_dir.mkdir(exist_ok=True)
         plots(result, comparison_dir)
@@ -225,13 +267,18 @@ def sweep(
     does not stop the others.
     """
     from drapesim.config import load_form_config
+    from drapesim.io.outdir import owned_out_dir
     from drapesim.sweep import parse_vary, run_sweep
 
     if not vary:
         raise InputError("give at least one --vary KEY=V1,V2,...")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1 (got {workers})")
     cfg, _ = load_form_config(config)
-    rows = run_sweep(cfg, [parse_vary(v) for v in vary], out, scheduler=scheduler,
-                     workers=workers, progress=progress)
+    grid = [parse_vary(v) for v in vary]
+    with owned_out_dir(out, command="sweep", results=(), resume=True):
+        rows = run_sweep(cfg, grid, out, scheduler=scheduler, workers=workers,
+                         progress=progress)
     failed = [r for r in rows if r["status"] != "ok"]
     _out.print(f"{len(rows)} variants: {len(rows) - len(failed)} ok, {len(failed)} failed; "
                f"table in {out / 'sweep.csv'}")
@@ -290,12 +337,16 @@ def picture_frame(
         "then reload (0: monotone).")] = 0.0,
     threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    overwrite: OverwriteOption = False,
+    force: ForceOption = False,
 ):
     """Simulate the picture-frame shear test with a material law (spec §5.1).
 
     Writes curve.csv, picture_frame.png, energies.png, final.vtu and summary.json to OUT.
     """
+    from drapesim.io.outdir import PICTURE_FRAME_RESULTS, owned_out_dir
     from drapesim.materials import load_material
+    from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import picture_frame as pf
     from drapesim.solver import SimulationUnstable
 
@@ -303,10 +354,18 @@ def picture_frame(
         raise InputError(f"--unload-to must lie in [0, 1) (got {unload_to})")
     _set_threads(threads)
     fabric = load_material(material)
+    if not element_size > 0:
+        raise InputError(f"--element-size must be positive (got {element_size:g})")
+    elements = pf.element_count_bound(element_size)
+    check_memory(elements, element_size, force=force)
     try:
-        summary = pf.run(fabric, direction.value, out, element_size_mm=element_size,
-                         max_displacement_mm_=max_displacement, ramp_rate_per_s=ramp_rate,
-                         unload_fraction=unload_to, progress=progress)
+        with owned_out_dir(out, command="picture-frame", results=PICTURE_FRAME_RESULTS,
+                           overwrite=overwrite,
+                           expected_bytes=output_bytes(elements, 1, checkpoint=False)):
+            summary = pf.run(fabric, direction.value, out, element_size_mm=element_size,
+                             max_displacement_mm_=max_displacement,
+                             ramp_rate_per_s=ramp_rate, unload_fraction=unload_to,
+                             progress=progress)
     except SimulationUnstable as exc:
         _report_unstable(exc)
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
@@ -364,6 +423,8 @@ def form(
         "checkpoint (with the config and material it was started with).")] = None,
     threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    overwrite: OverwriteOption = False,
+    force: ForceOption = False,
 ):
     """Matched-tool forming over a hemisphere (spec §5.2): the reference case.
 
@@ -373,7 +434,9 @@ def form(
     with --resume OUT.
     """
     from drapesim.config import load_form_config, with_overrides
+    from drapesim.io.outdir import FORM_RESULTS, owned_out_dir
     from drapesim.materials import DEFAULT_MATERIAL, load_material
+    from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import hemisphere
     from drapesim.solver import RunInterrupted, SimulationUnstable
 
@@ -385,9 +448,16 @@ def form(
             raise InputError(f"--resume continues a run with its own config and material; "
                              f"drop {', '.join(given)}")
         out = resume
+    if resume is not None and overwrite:
+        raise InputError("--resume continues the run in its folder; drop --overwrite")
     try:
         if resume is not None:
-            summary = hemisphere.resume(resume, progress=progress)
+            if not resume.is_dir():  # (owned_out_dir would create it)
+                raise InputError("not found (expected the folder of an interrupted "
+                                 "drapesim form run)", path=resume)
+            with owned_out_dir(resume, command="form --resume", results=FORM_RESULTS,
+                               resume=True):
+                summary = hemisphere.resume(resume, progress=progress)
         else:
             cfg, base = load_form_config(config)
             cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
@@ -397,12 +467,18 @@ def form(
                 fabric = load_material(base / cfg.material.file)
             else:
                 fabric = load_material(cfg.material.name or DEFAULT_MATERIAL)
+            elements = hemisphere.element_count(cfg)
+            check_memory(elements, cfg.mesh.element_size_mm, force=force)
             if cfg.numerics.time_step_safety > 1.0:
                 _err.print(f"warning: numerics.time_step_safety = "
                            f"{cfg.numerics.time_step_safety:g} > 1 puts the time step above "
                            "the stability estimate; expect the run to become unstable",
                            markup=False)
-            summary = hemisphere.run(cfg, fabric, out, progress=progress)
+            with owned_out_dir(out, command="form", results=FORM_RESULTS,
+                               overwrite=overwrite,
+                               expected_bytes=output_bytes(elements,
+                                                           len(cfg.process.frames_mm))):
+                summary = hemisphere.run(cfg, fabric, out, progress=progress)
     except SimulationUnstable as exc:
         _report_unstable(exc, out)
     except RunInterrupted as exc:

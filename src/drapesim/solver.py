@@ -555,46 +555,94 @@ def copy_into(target: np.ndarray, value: np.ndarray, name: str) -> None:
     np.copyto(target, value)
 
 
-class _Progress:
-    """A rich progress bar: step, step rate, simulated time, kinetic/internal energy,
-    ETA."""
+PLAIN_PROGRESS_EVERY_S = 60.0
+"""Seconds between the plain progress lines written when the output is not a terminal."""
 
-    def __init__(self, total: int, description: str, initial: int = 0):
+WIDE_PROGRESS_COLUMNS = 110
+"""Terminal width from which the bar shows every field; narrower ones show fewer."""
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(max(0.0, seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+class _Progress:
+    """Progress of a run: step, step rate, simulated time, kinetic/internal energy, ETA.
+
+    On a terminal a rich bar, with fewer fields below WIDE_PROGRESS_COLUMNS so that
+    nothing is cut off; elsewhere (a log file, a pipe) one plain line every
+    PLAIN_PROGRESS_EVERY_S seconds and one at the end, never a bar's control codes."""
+
+    def __init__(self, total: int, description: str, initial: int = 0, console=None):
+        from rich.console import Console
+
+        self._console = console or Console(highlight=False, markup=False, emoji=False)
+        self._total = total
+        self._description = description
+        self._initial = initial
+        self._last = 0.0
+        self._start = time.perf_counter()
+        self._plain = not self._console.is_terminal
+        if self._plain:
+            self._last_line = self._start
+            return
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
             Progress,
+            TaskProgressColumn,
             TextColumn,
             TimeElapsedColumn,
             TimeRemainingColumn,
         )
 
-        self._progress = Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("steps  {task.fields[rate]} steps/s  t = {task.fields[t_ms]:.3f} ms  "
-                       "K/U {task.fields[ratio]}"),
-            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), transient=False)
+        if self._console.width >= WIDE_PROGRESS_COLUMNS:
+            columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                       TextColumn("steps  {task.fields[rate]} steps/s  t = "
+                                  "{task.fields[t_ms]:.3f} ms  K/U {task.fields[ratio]}"),
+                       TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
+        else:
+            columns = [TextColumn("{task.description}"), BarColumn(bar_width=None),
+                       TaskProgressColumn(), TextColumn("ETA"), TimeRemainingColumn()]
+        self._progress = Progress(*columns, console=self._console, transient=False)
         self._progress.start()
         self._task = self._progress.add_task(description, total=total, t_ms=0.0, ratio="-",
                                              rate="-", completed=initial)
-        self._initial = initial
-        self._last = 0.0
-        self._start = time.perf_counter()
 
-    def update(self, done: int, time_s: float, energy: EnergySample) -> None:
-        now = time.perf_counter()
-        if now - self._last < 0.2 and done < self._progress.tasks[0].total:
-            return
-        self._last = now
+    def _fields(self, done: int, now: float, energy: EnergySample) -> tuple[str, str]:
         ratio = (f"{100 * energy.kinetic_J / energy.internal_J:.2f} %"
                  if energy.internal_J > 0 else "-")
         rate = (f"{(done - self._initial) / (now - self._start):,.0f}" if now > self._start
                 else "-")
+        return ratio, rate
+
+    def update(self, done: int, time_s: float, energy: EnergySample) -> None:
+        now = time.perf_counter()
+        if self._plain:
+            if now - self._last_line < PLAIN_PROGRESS_EVERY_S and done < self._total:
+                return
+            self._last_line = now
+            ratio, rate = self._fields(done, now, energy)
+            elapsed = now - self._start
+            share = (done - self._initial) / max(1, self._total - self._initial)
+            eta = _clock(elapsed / share - elapsed) if share > 0 else "-"
+            self._console.print(
+                f"{self._description}: {100 * done / max(1, self._total):.1f} % "
+                f"({done:,} of {self._total:,} steps, {rate} steps/s), t = "
+                f"{1e3 * time_s:.3f} ms, K/U {ratio}, elapsed {_clock(elapsed)}, ETA {eta}",
+                soft_wrap=True)  # one line per report, whatever the width
+            return
+        if now - self._last < 0.2 and done < self._total:
+            return
+        self._last = now
+        ratio, rate = self._fields(done, now, energy)
         self._progress.update(self._task, completed=done, t_ms=1e3 * time_s, ratio=ratio,
                               rate=rate)
 
     def close(self) -> None:
-        self._progress.stop()
+        if not self._plain:
+            self._progress.stop()
 
 
 @dataclass

@@ -170,16 +170,21 @@ def run_sweep(config, variations: list[Variation], out_dir, *, scheduler: str | 
 
 def _collect(futures: dict, pending: dict, rows: dict, progress: bool) -> None:
     from distributed import as_completed
+    from rich.console import Console
 
     bar = None
-    if progress:
+    console = Console(highlight=False, markup=False, emoji=False)
+    # not a terminal (a log file): one plain line per finished variant instead of a bar
+    plain = progress and not console.is_terminal
+    if progress and not plain:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-        bar = Progress("[bold]sweep", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+        bar = Progress("sweep", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                       console=console)
         bar.start()
         task = bar.add_task("sweep", total=len(futures))
     try:
-        for future in as_completed(futures):
+        for done, future in enumerate(as_completed(futures), start=1):
             name = futures[future]
             try:
                 rows[name] = _row(pending[name], "ok", future.result(), ran=True)
@@ -188,6 +193,9 @@ def _collect(futures: dict, pending: dict, rows: dict, progress: bool) -> None:
                 rows[name] = _row(pending[name], f"failed: {message}", None, ran=True)
             if bar is not None:
                 bar.advance(task)
+            elif plain:
+                console.print(f"sweep: {done} of {len(futures)} variants done ({name}: "
+                              f"{rows[name]['status']})")
     finally:
         if bar is not None:
             bar.stop()

@@ -125,6 +125,13 @@ def _report_measured_bad_ply(tmp: Path) -> list[str]:
     return ["report", str(tmp / "run"), "--measured", str(tmp / "m.csv"), "--ply", "7"]
 
 
+def _report_ply_alone(tmp: Path) -> list[str]:
+    (tmp / "run").mkdir()
+    (tmp / "run" / "summary.json").write_text(
+        '{"energy": {}, "frames": [{"punch_mm": 10.0, "plies": [{}, {}]}]}')
+    return ["report", str(tmp / "run"), "--ply", "7"]
+
+
 CASES = {
     # --- forming configuration ----------------------------------------------------------
     "config: misspelt section": (_add_config("[proces]\nfriction_tool_fabric = 0.2\n"),
@@ -221,6 +228,10 @@ CASES = {
                                 ["t1.csv", "line 4", "not finite"]),
     "raw csv: not text": (_characterise(raw=b"\xff\xfe\x00\x01\x02"),
                           ["t1.csv", "UTF-8"]),
+    "raw csv: a column twice": (_characterise(raw=GOOD_RAW.replace(
+        "displacement_mm,force_N", "displacement_mm,force_N,force_N").replace(
+        "\n", ",0\n").replace("force_N,force_N,0", "force_N,force_N")),
+        ["t1.csv", "line 1", "force_N", "more than once"]),
     # --- measured grids -----------------------------------------------------------------
     "grid: missing column": (_grid(GOOD_GRID.replace(",z_mm", "")),
                              ["meas.csv", "missing column", "z_mm"]),
@@ -231,6 +242,18 @@ CASES = {
     "grid: metres instead of mm": (_grid("row,col,x_mm,y_mm,z_mm\n" + "".join(
         f"{r},{c},{0.01 * c:.3f},{0.01 * r:.3f},0.0\n" for r in range(5) for c in range(5))),
         ["measured points span", "must be in mm"]),
+    "grid: a column twice": (_grid(GOOD_GRID.replace("z_mm", "z_mm,x_mm").replace(
+        ",0.0\n", ",0.0,0.0\n")), ["meas.csv", "line 1", "x_mm", "more than once"]),
+    "grid: point beyond the simulated grid": (_grid(GOOD_GRID + "999,2,20.0,9990.0,0.0\n"),
+                                              ["meas.csv", "outside the simulated grid",
+                                               "rows 0–4", "row 999"]),
+    "config: a folder": (_args("form", "{tmp}", "--out", "{tmp}/out"),
+                         ["is a folder", "TOML"]),
+    "option: sweep --workers 0": (_args("sweep", "--vary", "mesh.element_size_mm=20",
+                                        "--workers", "0", "--out", "{tmp}/out"),
+                                  ["--workers", "at least 1"]),
+    "option: report --ply without --measured": (_report_ply_alone,
+                                                ["--ply", "--measured"]),
     "grid: simulated file missing": (_args("compare-grid", "{tmp}/none.csv", "{tmp}/m.csv",
                                            "--out", "{tmp}/out"),
                                      ["none.csv", "not found"]),

@@ -31,7 +31,7 @@ def test_example_file_matches_defaults():
 
 
 @pytest.mark.parametrize("text, field", [
-    ("[tools]\npunch_diameter_mm = 110.0\n", "(top level)"),
+    ("[tools]\npunch_diameter_mm = 110.0\n", "the punch (110 mm)"),
     ("[process]\nframes_mm = [10.0, 60.0]\n", "process"),
     ("[process]\nfrictoin_tool_fabric = 0.2\n", "process.frictoin_tool_fabric"),
     ("[mesh]\nelement_size_mm = -1.0\n", "mesh.element_size_mm"),

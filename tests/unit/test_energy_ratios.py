@@ -80,3 +80,28 @@ def test_the_report_judges_a_run_by_its_own_limits(tmp_path):
     # a summary written before the limits were stored: the defaults (1 %)
     (run / "summary.json").write_text(json.dumps(_summary()))
     assert '<span class="ok">0.80 %</span> (limit 1 %)' in render(run)
+
+
+def test_the_report_names_every_input_it_left_out(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from drapesim.cli import app
+
+    run = tmp_path / "run"
+    run.mkdir()
+    summary = _summary()
+    summary["frames"] = [{"punch_mm": 50.0, "punch_force_N": 800.0, "plies": [{
+        "shear_deg": {"max_negative": -50.0, "p5": -30.0, "p25": -10.0, "median": 0.0,
+                      "p75": 10.0, "p95": 25.0, "max_positive": 30.0}}]}]
+    (run / "summary.json").write_text(json.dumps(summary))
+    (run / "energies.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    result = CliRunner().invoke(app, ["report", str(run)])
+    assert result.exit_code == 0, result.output
+    warned = [line for line in result.stderr.splitlines() if line.startswith("warning:")]
+    expected = {"config.toml", "material.toml", "forces.png", "shear_ply1_50mm.png",
+                "defects_ply1_50mm.png"}
+    assert {line.split("/")[-1].split(" ")[0] for line in warned} == expected
+    page = (run / "report.html").read_text()
+    assert "left out of this report" in page and "shear_ply1_50mm.png" in page

@@ -106,6 +106,10 @@ def read_raw_csv(path: Path, frame_length_mm: float) -> tuple[np.ndarray, np.nda
                     continue
                 if header is None:
                     header = [c.strip() for c in row]
+                    twice = sorted({c for c in header if c and header.count(c) > 1})
+                    if twice:
+                        raise InputError(f"column(s) {', '.join(twice)} appear more than "
+                                         "once in the header", path=path, line=lineno)
                     missing = [c for c in RAW_COLUMNS if c not in header]
                     if missing:
                         raise InputError(

@@ -17,6 +17,8 @@ ModelT = TypeVar("ModelT", bound=BaseModel)
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file; a missing or malformed file raises InputError."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder (expected a TOML file)", path=path)
     if not path.is_file():
         raise InputError("file not found (expected a TOML file)", path=path)
     try:
@@ -80,6 +82,10 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel]) -> tup
         message = f"unknown key{hint}"
     elif kind == "missing":
         message = "missing (required)"
+    elif kind == "value_error" and isinstance(first.get("input"), dict):
+        # a check across fields (a model validator): its message names the fields and
+        # values; "(got a table)" would say nothing
+        message = first["msg"].removeprefix("Value error, ")
     else:
         given = first.get("input")
         shown = repr(given) if not isinstance(given, dict) else "a table"
@@ -97,4 +103,6 @@ def validate(model: type[ModelT], data: dict[str, Any], path: Path | None) -> Mo
         return model.model_validate(data)
     except ValidationError as exc:
         field, message = format_validation_error(exc, model)
-        raise InputError(message, path=path, field=field) from None
+        # a check across fields names them in its message: no "(top level)" field
+        raise InputError(message, path=path,
+                         field=None if field == "(top level)" else field) from None

@@ -54,6 +54,10 @@ def read_grid_csv(path: str | Path) -> Grid:
         raise InputError("the file is empty; expected a header row,col,x_mm,y_mm,z_mm",
                          path=path)
     header = [h.strip() for h in header]
+    twice = sorted({h for h in header if h and header.count(h) > 1})
+    if twice:
+        raise InputError(f"column(s) {', '.join(twice)} appear more than once in the header",
+                         path=path, line=1)
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
         raise InputError(f"missing column(s) {', '.join(missing)}; expected a header with "
@@ -172,8 +176,27 @@ def _check_same_units(sim_mm: np.ndarray, meas_mm: np.ndarray) -> None:
                          "coordinates must be in mm (x_mm, y_mm, z_mm)")
 
 
-def compare(simulated: Grid, measured: list[Grid], *, register: bool = False) -> Comparison:
-    """The comparison of spec §8 and the compare-grid summary."""
+def check_within(simulated: Grid, measured: list[Grid],
+                 names: list[str] | None = None) -> None:
+    """Refuse measured points whose (row, col) lies outside the simulated grid: missing
+    points are allowed (spec §8), points beyond the ply would be dropped silently."""
+    rows, cols = int(simulated.row.max()), int(simulated.col.max())
+    for k, grid in enumerate(measured):
+        outside = (grid.row > rows) | (grid.col > cols)
+        if outside.any():
+            i = int(np.argmax(outside))
+            raise InputError(
+                f"{int(outside.sum())} measured point(s) lie outside the simulated grid "
+                f"(rows 0–{rows}, cols 0–{cols}), e.g. row {int(grid.row[i])}, col "
+                f"{int(grid.col[i])}; check the row and col numbering",
+                path=names[k] if names else None)
+
+
+def compare(simulated: Grid, measured: list[Grid], *, register: bool = False,
+            measured_names: list[str] | None = None) -> Comparison:
+    """The comparison of spec §8 and the compare-grid summary. ``measured_names``: the
+    measured files, for the messages."""
+    check_within(simulated, measured, measured_names)
     meas = average_grids(measured)
     i_sim, i_meas = _common(simulated, meas)
     if i_sim.size == 0:

@@ -77,6 +77,18 @@ def read_run(run_dir: Path) -> tuple[dict, dict, dict]:
     return summary, config, material
 
 
+def missing_inputs(run_dir: Path, summary: dict) -> list[str]:
+    """The files of a finished run that the report reads but the folder lacks (the
+    report leaves their rows or maps out and says so)."""
+    run_dir = Path(run_dir)
+    names = ["config.toml", "material.toml", "energies.png", "forces.png"]
+    for frame in summary.get("frames", []):
+        label = f"{frame['punch_mm']:g}mm"
+        for k in range(1, len(frame.get("plies", [])) + 1):
+            names += [f"shear_ply{k}_{label}.png", f"defects_ply{k}_{label}.png"]
+    return [n for n in names if not (run_dir / n).is_file()]
+
+
 def render(run_dir: Path, comparison: dict | None = None,
            comparison_dir: Path | None = None) -> str:
     """The report's HTML text. ``comparison``: a compare-grid summary whose plots lie
@@ -89,6 +101,11 @@ def render(run_dir: Path, comparison: dict | None = None,
              "<h1>Preform report: hemisphere matched-tool forming</h1>",
              f"<p>Run folder <code>{html.escape(str(run_dir.resolve()))}</code>; report "
              f"written {datetime.now():%Y-%m-%d %H:%M}.</p>"]
+
+    missing = missing_inputs(run_dir, summary)
+    if missing:
+        parts.append('<p class="bad">Missing from the run folder and left out of this '
+                     f"report: {html.escape(', '.join(missing))}.</p>")
 
     parts.append("<h2>Set-up</h2>")
     tools = config.get("tools", {})

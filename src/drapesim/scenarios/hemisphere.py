@@ -388,6 +388,13 @@ class FormingSetup:
     ply_node_ranges: list[tuple[int, int]]
 
 
+def element_count(config: FormConfig) -> int:
+    """Elements of the model ``build`` makes of ``config`` (all plies), without building
+    it: for the memory estimate before anything is allocated."""
+    n = max(1, int(round(config.blank.size_mm / config.mesh.element_size_mm)))
+    return config.blank.plies * n * n
+
+
 def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     """Meshes, model, tools and stage of a forming configuration."""
     t = fabric.thickness_m

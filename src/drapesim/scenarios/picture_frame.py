@@ -44,6 +44,14 @@ _VV = np.outer(_V, _V)
 _ZZ = np.diag([0.0, 0.0, 1.0])
 
 
+def element_count_bound(element_size_mm: float,
+                        frame_length_mm: float = FRAME_LENGTH_MM) -> int:
+    """At most as many elements as the cruciform of this size has (its bounding square),
+    for the memory estimate before anything is allocated."""
+    n = int(math.ceil(frame_length_mm / element_size_mm)) + 1
+    return n * n
+
+
 def _edges(a: float, b: float, h: float) -> np.ndarray:
     n = max(1, int(round((b - a) / h)))
     return np.linspace(a, b, n + 1)
@@ -57,7 +65,7 @@ def cruciform_mesh(frame_length_m: float, fabric_length_m: float, element_size_m
     arm = 0.5 * (L - lf)
     if arm <= 0.0:
         raise InputError("the fabric square must be smaller than the frame")
-    if element_size_m > 0.25 * arm:
+    if element_size_m > 0.25 * arm * (1.0 + 1e-9):  # (the limit itself is allowed)
         raise InputError(f"element size {element_size_m * 1e3:g} mm is too coarse for "
                          f"{arm * 1e3:g} mm arms (at most {0.25 * arm * 1e3:g} mm)")
     edges = np.concatenate([_edges(0.0, arm, element_size_m)[:-1],
