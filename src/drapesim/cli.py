@@ -75,6 +75,8 @@ app = typer.Typer(
 
 OverwriteOption = Annotated[bool, typer.Option(
     "--overwrite", help="Replace the results of an earlier run in OUT (removed first).")]
+ConfigMaterialOption = Annotated[str | None, typer.Option(
+    "--material", help="Material name or TOML file (overrides the config).")]
 ForceOption = Annotated[bool, typer.Option(
     "--force", help="Run even where the memory estimate exceeds the available memory.")]
 
@@ -411,8 +413,7 @@ def form(
     config: Annotated[Path | None, typer.Argument(
         help="Forming configuration (TOML); default: the built-in hemisphere reference "
         "case.")] = None,
-    material: Annotated[str | None, typer.Option("--material", help="Material name or "
-                                                 "TOML file (overrides the config).")] = None,
+    material: ConfigMaterialOption = None,
     element_size: Annotated[float | None, typer.Option(
         "--element-size", help="Element edge, mm (overrides [mesh] element_size_mm; the "
         "source's resolution is 1).")] = None,
@@ -435,7 +436,6 @@ def form(
     """
     from drapesim.config import load_form_config, with_overrides
     from drapesim.io.outdir import FORM_RESULTS, owned_out_dir
-    from drapesim.materials import DEFAULT_MATERIAL, load_material
     from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import hemisphere
     from drapesim.solver import RunInterrupted, SimulationUnstable
@@ -461,12 +461,7 @@ def form(
         else:
             cfg, base = load_form_config(config)
             cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
-            if material is not None:
-                fabric = load_material(material)
-            elif cfg.material.file is not None:
-                fabric = load_material(base / cfg.material.file)
-            else:
-                fabric = load_material(cfg.material.name or DEFAULT_MATERIAL)
+            fabric = _config_fabric(cfg, base, material)
             elements = hemisphere.element_count(cfg)
             check_memory(elements, cfg.mesh.element_size_mm, force=force)
             if cfg.numerics.time_step_safety > 1.0:
@@ -527,9 +522,62 @@ def _energy_line(balance: float | None, kinetic: float | None, hourglass: float 
             f"{_percent(kinetic, 1)}, hourglass/internal {_percent(hourglass, 1)}{since}")
 
 
+def _config_fabric(cfg, base: Path, material: str | None):
+    """The fabric of a run: --material, else the config's [material] file (relative to
+    the config's folder) or name, else the default."""
+    from drapesim.materials import DEFAULT_MATERIAL, load_material
+
+    if material is not None:
+        return load_material(material)
+    if cfg.material.file is not None:
+        return load_material(base / cfg.material.file)
+    return load_material(cfg.material.name or DEFAULT_MATERIAL)
+
+
 def _print_warnings(warnings: list[str]) -> None:
     for line in warnings:
         _err.print(f"warning: {line}", markup=False)
+
+
+@app.command()
+@user_errors
+def drape(
+    config: Annotated[Path | None, typer.Argument(
+        help="Forming configuration (TOML), as for drapesim form; default: the built-in "
+        "hemisphere reference case.")] = None,
+    material: ConfigMaterialOption = None,
+    pre_shear: Annotated[float | None, typer.Option(
+        "--pre-shear-deg", help="Shear at the start point, degrees (default 0).")] = None,
+    min_energy: Annotated[bool, typer.Option(
+        "--min-energy", help="Choose the pre-shear that minimises the ply's shear energy "
+        "under its own law.")] = False,
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
+        "results/drape"),
+    overwrite: OverwriteOption = False,
+):
+    """Drape estimate in a second (spec §9): a pin-jointed net on the punch.
+
+    Writes grid_ply<k>.csv (the forming grids' columns plus on_tool), ply<k>.vtu,
+    shear_ply<k>.png and summary.json to OUT.
+    """
+    from drapesim.config import load_form_config
+    from drapesim.io.outdir import DRAPE_RESULTS, owned_out_dir
+    from drapesim.scenarios import drape as drape_scenario
+
+    if pre_shear is not None and min_energy:
+        raise InputError("give either --pre-shear-deg or --min-energy, not both")
+    cfg, base = load_form_config(config)
+    fabric = _config_fabric(cfg, base, material)
+    with owned_out_dir(out, command="drape", results=DRAPE_RESULTS, overwrite=overwrite):
+        summary = drape_scenario.run(cfg, fabric, out, pre_shear_deg=pre_shear or 0.0,
+                                     min_energy=min_energy)
+    for k, ply in enumerate(summary["plies"], start=1):
+        s = ply["shear_deg"]
+        _out.print(f"ply {k}: pre-shear {ply['pre_shear_deg']:+.2f}°, shear "
+                   f"{s['max_negative']:+.1f}° / {s['max_positive']:+.1f}° over "
+                   f"{ply['nodes_on_tool']} of {ply['nodes']} net nodes on the punch")
+    _out.print(f"{summary['method']} drape at {summary['spacing_mm']:g} mm in "
+               f"{summary['wall_s']:.2f} s; results in {out}")
 
 
 @app.command()

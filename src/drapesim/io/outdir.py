@@ -40,6 +40,7 @@ FORM_RESULTS = ("summary.json", "config.toml", "material.toml", "checkpoint.npz"
 
 PICTURE_FRAME_RESULTS = ("summary.json", "curve.csv", "picture_frame.png", "energies.png",
                          "final.vtu")
+DRAPE_RESULTS = ("summary.json", "grid_ply*.csv", "ply*.vtu", "shear_ply*.png")
 CHARACTERISE_RESULTS = ("summary.json", "material.toml", "curves.csv", "tests.png",
                         "decomposition.png", "fit.png")
 COMPARE_GRID_RESULTS = ("summary.json", "distance.png", "shear_difference.png",

@@ -28,6 +28,9 @@ class Grid:
     row: np.ndarray
     col: np.ndarray
     xyz_mm: np.ndarray
+    extent: tuple[int, int] | None = None
+    """Largest row and col the file names, points off the tool included (a drape grid);
+    None: those of the points."""
 
     def keys(self) -> list[tuple[int, int]]:
         return list(zip(self.row.tolist(), self.col.tolist(), strict=True))
@@ -63,9 +66,20 @@ def read_grid_csv(path: str | Path) -> Grid:
         raise InputError(f"missing column(s) {', '.join(missing)}; expected a header with "
                          "row,col,x_mm,y_mm,z_mm", path=path, line=1)
     at = [header.index(c) for c in REQUIRED_COLUMNS]
+    # a drape grid (drapesim drape) marks the points beyond the net's reach
+    reach = header.index("on_tool") if "on_tool" in header else None
     rows, cols, xyz, seen = [], [], [], {}
+    top_row = top_col = -1
     for number, fields in enumerate(reader, start=2):
         if not fields or all(not f.strip() for f in fields):
+            continue
+        if reach is not None and len(fields) > reach and fields[reach].strip() == "0":
+            try:
+                top_row = max(top_row, int(fields[at[0]]))
+                top_col = max(top_col, int(fields[at[1]]))
+            except ValueError:
+                raise InputError("row and col must be whole numbers ≥ 0", path=path,
+                                 line=number) from None
             continue
         if len(fields) < len(header):
             raise InputError(f"{len(fields)} fields, expected {len(header)}", path=path,
@@ -96,7 +110,8 @@ def read_grid_csv(path: str | Path) -> Grid:
         xyz.append(values[2:])
     if len(rows) < 2:
         raise InputError("fewer than 2 grid points", path=path)
-    return Grid(np.array(rows), np.array(cols), np.array(xyz, dtype=float))
+    extent = (max(top_row, max(rows)), max(top_col, max(cols))) if top_row >= 0 else None
+    return Grid(np.array(rows), np.array(cols), np.array(xyz, dtype=float), extent)
 
 
 def average_grids(grids: list[Grid]) -> Grid:
@@ -180,7 +195,7 @@ def check_within(simulated: Grid, measured: list[Grid],
                  names: list[str] | None = None) -> None:
     """Refuse measured points whose (row, col) lies outside the simulated grid: missing
     points are allowed (spec §8), points beyond the ply would be dropped silently."""
-    rows, cols = int(simulated.row.max()), int(simulated.col.max())
+    rows, cols = simulated.extent or (int(simulated.row.max()), int(simulated.col.max()))
     for k, grid in enumerate(measured):
         outside = (grid.row > rows) | (grid.col > cols)
         if outside.any():

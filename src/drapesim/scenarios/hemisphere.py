@@ -34,6 +34,7 @@ from drapesim.kernels.plyply import (
 from drapesim.materials import Fabric
 from drapesim.mesh import square_ply_mesh
 from drapesim.model import Model, build_model
+from drapesim.post.statistics import shear_statistics
 from drapesim.tools import HemisphericalPunch, HoledPlaten
 
 CLAMP_FRACTION = 0.05
@@ -514,17 +515,6 @@ def defect_criteria(config: FormConfig, fabric: Fabric):
     return DefectCriteria(positive_onset_rad=positive, negative_locking_rad=negative,
                           wrinkling_threshold=d.wrinkling_threshold,
                           concave_family=config.blank.concave_face_family)
-
-
-def shear_statistics(shear_deg: np.ndarray) -> dict:
-    """The summary's shear figures of a set of elements (degrees, signed)."""
-    if shear_deg.size == 0:
-        return {k: 0.0 for k in ("max_positive", "max_negative", "p5", "p25", "median",
-                                 "p75", "p95")}
-    p = np.percentile(shear_deg, [5, 25, 50, 75, 95])
-    return {"max_positive": float(shear_deg.max()), "max_negative": float(shear_deg.min()),
-            "p5": float(p[0]), "p25": float(p[1]), "median": float(p[2]),
-            "p75": float(p[3]), "p95": float(p[4])}
 
 
 POLE_RADIUS_MM = 10.0
