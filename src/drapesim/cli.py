@@ -202,12 +202,15 @@ def report(
         "with the simulated grid of --ply at the last frame.")] = None,
     ply: Annotated[int | None, typer.Option(
         "--ply", help="Ply whose grid is compared with --measured (default 1).")] = None,
+    drape_dir: Annotated[Path | None, typer.Option(
+        "--drape", help="Folder of a drapesim drape run, shown beside the forming result "
+        "(both maps side by side).")] = None,
 ):
     """Write RUN_DIR/report.html: one self-contained page (figures embedded) with the
     set-up, energy checks, shear statistics and maps, defect maps and areas, and the
     grid comparison when measured grids are given."""
     from drapesim.io.outdir import owned_out_dir
-    from drapesim.post.report import missing_inputs, read_run
+    from drapesim.post.report import missing_inputs, read_drape, read_run
 
     if ply is not None and not measured:
         raise InputError("--ply selects the grid compared with --measured; give "
@@ -217,15 +220,17 @@ def report(
     nplies = len(summary["frames"][-1]["plies"]) if summary["frames"] else 0
     if measured and not 1 <= ply <= nplies:
         raise InputError(f"--ply must lie in 1..{nplies} (got {ply})")
+    if drape_dir is not None:
+        read_drape(drape_dir)  # not a drape folder: say so before writing anything
     for name in missing_inputs(run_dir, summary):
         _err.print(f"warning: {run_dir / name} is missing; the report leaves it out",
                    markup=False)
     with owned_out_dir(run_dir, command="report", results=(), resume=True):
-        _write_report(run_dir, summary, measured, ply)
+        _write_report(run_dir, summary, measured, ply, drape_dir)
 
 
 def _write_report(run_dir: Path, summary: dict, measured: list[Path] | None,
-                  ply: int) -> None:
+                  ply: int, drape_dir: Path | None = None) -> None:
     from drapesim.io.results import write_json, write_text
     from drapesim.post.compare import compare, plots, read_grid_csv
     from drapesim.post.report import render
@@ -242,7 +247,8 @@ def _write_report(run_dir: Path, summary: dict, measured: list[Path] | None,
         comparison = {"simulated": str(sim_path), "measured": [str(m) for m in measured],
                       **result.summary}
         write_json(comparison_dir / "summary.json", comparison)
-    path = write_text(run_dir / "report.html", render(run_dir, comparison, comparison_dir))
+    path = write_text(run_dir / "report.html",
+                      render(run_dir, comparison, comparison_dir, drape_dir))
     _out.print(f"report in {path}")
 
 

@@ -195,3 +195,31 @@ def test_the_net_spacing_follows_the_element_size_and_tiles_the_blank():
     spacing, cells = scenario.net_spacing_mm(fine)
     assert cells % 2 == 0 and math.isclose(spacing * cells, 300.0)
     assert spacing == pytest.approx(300.0 / 42)
+
+
+def test_the_report_shows_a_drape_beside_the_forming_result(tmp_path):
+    drape = tmp_path / "drape"
+    assert CliRunner().invoke(app, ["drape", "--out", str(drape)]).exit_code == 0
+    run = tmp_path / "run"
+    run.mkdir()
+    stats = {"max_negative": -52.0, "p5": -30.0, "p25": -10.0, "median": -2.0, "p75": 8.0,
+             "p95": 20.0, "max_positive": 28.0}
+    frame = {"punch_mm": 50.0, "punch_force_N": 850.0,
+             "plies": [{"shear_deg": stats, "shear_deg_in_hole": stats}] * 2}
+    (run / "summary.json").write_text(json.dumps({
+        "element_size_mm": 10.0, "elements": 1800, "plies": 2, "steps": 10,
+        "wall_s": 1.0, "ns_per_element_cycle": 1.0, "energy": {}, "frames": [frame]}))
+    (run / "shear_ply1_50mm.png").write_bytes((drape / "shear_ply1.png").read_bytes())
+    result = CliRunner().invoke(app, ["report", str(run), "--drape", str(drape)])
+    assert result.exit_code == 0, result.output
+    page = (run / "report.html").read_text()
+    section = page.split("Drape estimate beside the forming result")[1]
+    assert "kinematic" in section.split("</h2>")[0]
+    assert "-36.1 / 36.1" in section and "-52.0 / 28.0" in section
+    pair = section.split('<div class="pair">')[1].split("</div>")[0]
+    assert pair.count("<img") == 2  # drape and forming map side by side
+    # a folder that is not a drape's is refused before the report is written
+    (run / "report.html").unlink()
+    bad = CliRunner().invoke(app, ["report", str(run), "--drape", str(tmp_path)])
+    assert bad.exit_code == 2 and "not a drapesim drape folder" in bad.stderr
+    assert not (run / "report.html").exists()

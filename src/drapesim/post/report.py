@@ -89,10 +89,54 @@ def missing_inputs(run_dir: Path, summary: dict) -> list[str]:
     return [n for n in names if not (run_dir / n).is_file()]
 
 
+def read_drape(drape_dir: Path) -> dict:
+    """The summary of a ``drapesim drape`` folder; InputError when it is not one."""
+    drape_dir = Path(drape_dir)
+    path = drape_dir / "summary.json"
+    if not path.is_file():
+        raise InputError("no summary.json: not a drapesim drape folder", path=drape_dir)
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"summary.json is not valid JSON ({exc})", path=path) from None
+    if "plies" not in summary or "method" not in summary:
+        raise InputError("summary.json has no 'plies'/'method': not a drape", path=path)
+    return summary
+
+
+def _drape_section(run_dir: Path, summary: dict, drape_dir: Path, drape: dict) -> list[str]:
+    """The drape estimate beside the forming result: statistics and the two maps of each
+    ply side by side (the forming run's last frame)."""
+    last = summary["frames"][-1]
+    label = f"{last['punch_mm']:g}mm"
+    parts = [f"<h2>Drape estimate beside the forming result ({html.escape(drape['method'])}"
+             f", pre-shear {drape['plies'][0]['pre_shear_deg']:+.2f}°)</h2>",
+             f"<p>Drape folder <code>{html.escape(str(Path(drape_dir).resolve()))}</code>; "
+             f"net spacing {drape['spacing_mm']:g} mm on the {html.escape(drape['tool'])}; "
+             f"the forming run at {last['punch_mm']:g} mm.</p>"]
+    rows = []
+    for k, (net, ply) in enumerate(zip(drape["plies"], last["plies"], strict=False), 1):
+        d, f = net["shear_deg"], ply["shear_deg_in_hole"] if "shear_deg_in_hole" in ply \
+            else ply["shear_deg"]
+        rows.append([f"ply {k}", f"{d['max_negative']:.1f} / {d['max_positive']:.1f}",
+                     f"{f['max_negative']:.1f} / {f['max_positive']:.1f}",
+                     f"{d['median']:.1f}", f"{f['median']:.1f}"])
+    parts.append(_table(["", "drape min / max γ °", "forming (in the hole) min / max γ °",
+                         "drape median", "forming median"], rows))
+    for k in range(1, len(drape["plies"]) + 1):
+        maps = [(Path(drape_dir) / f"shear_ply{k}.png", f"drape ply {k}"),
+                (run_dir / f"shear_ply{k}_{label}.png", f"forming ply {k} at {label}")]
+        shown = [_img(path, alt) for path, alt in maps if path.is_file()]
+        if shown:
+            parts.append(f"<h3>Ply {k}: drape (left), forming (right)</h3>"
+                         '<div class="pair">' + "".join(shown) + "</div>")
+    return parts
+
+
 def render(run_dir: Path, comparison: dict | None = None,
-           comparison_dir: Path | None = None) -> str:
+           comparison_dir: Path | None = None, drape_dir: Path | None = None) -> str:
     """The report's HTML text. ``comparison``: a compare-grid summary whose plots lie
-    in ``comparison_dir``."""
+    in ``comparison_dir``; ``drape_dir``: a drapesim drape folder shown beside the run."""
     run_dir = Path(run_dir)
     summary, config, material = read_run(run_dir)
     e = summary["energy"]
@@ -195,5 +239,7 @@ def render(run_dir: Path, comparison: dict | None = None,
         parts.append(_table(["", ""], rows, left=2))
         for name in ("distance.png", "shear_difference.png", "densities.png"):
             parts.append(_img(comparison_dir / name, name))
+    if drape_dir is not None:
+        parts += _drape_section(run_dir, summary, drape_dir, read_drape(drape_dir))
     parts.append("</body></html>")
     return "\n".join(parts)
