@@ -584,6 +584,9 @@ class _Progress:
         self._last = 0.0
         self._start = time.perf_counter()
         self._plain = not self._console.is_terminal
+        self._first: tuple[float, int] | None = None
+        """(time, step) of the first update: rates and the ETA count from there, not
+        from before the kernels were compiled."""
         if self._plain:
             self._last_line = self._start
             return
@@ -611,22 +614,31 @@ class _Progress:
                                              rate="-", completed=initial)
 
     def _fields(self, done: int, now: float, energy: EnergySample) -> tuple[str, str]:
+        # (the ratio is not shown over the first 10 % of the run, where the internal
+        # energy is too small for it to mean anything: spec §4)
         ratio = (f"{100 * energy.kinetic_J / energy.internal_J:.2f} %"
-                 if energy.internal_J > 0 else "-")
-        rate = (f"{(done - self._initial) / (now - self._start):,.0f}" if now > self._start
-                else "-")
+                 if energy.internal_J > 0 and done >= 0.1 * self._total else "-")
+        t0, k0 = self._first
+        rate = f"{(done - k0) / (now - t0):,.0f}" if now > t0 and done > k0 else "-"
         return ratio, rate
 
     def update(self, done: int, time_s: float, energy: EnergySample) -> None:
         now = time.perf_counter()
+        if self._first is None:
+            self._first = (now, done)
+            if self._plain:
+                self._last_line = now
+            if done < self._total:
+                return
         if self._plain:
             if now - self._last_line < PLAIN_PROGRESS_EVERY_S and done < self._total:
                 return
             self._last_line = now
             ratio, rate = self._fields(done, now, energy)
+            t0, k0 = self._first
             elapsed = now - self._start
-            share = (done - self._initial) / max(1, self._total - self._initial)
-            eta = _clock(elapsed / share - elapsed) if share > 0 else "-"
+            share = (done - k0) / max(1, self._total - k0)
+            eta = _clock((now - t0) / share - (now - t0)) if share > 0 else "-"
             self._console.print(
                 f"{self._description}: {100 * done / max(1, self._total):.1f} % "
                 f"({done:,} of {self._total:,} steps, {rate} steps/s), t = "
