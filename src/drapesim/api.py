@@ -108,17 +108,19 @@ def open_run(out: str | Path) -> FormResult:
 
 def form(config: FormConfig, material: str | Path | Fabric | None = None, *,
          out: str | Path = "results/hemisphere", overwrite: bool = False,
-         progress: bool = False) -> FormResult:
-    """Run ``drapesim form`` on a configuration: the same memory guard, folder checks
-    and lock, the same files in ``out``. Returns the finished run."""
+         progress: bool = False, force: bool = False,
+         command: str = "api.form") -> FormResult:
+    """Run ``drapesim form`` on a configuration (the command calls this): the memory
+    guard (``force`` skips it), the folder checks and lock, the files in ``out``.
+    Returns the finished run."""
     from drapesim.io.outdir import FORM_RESULTS, owned_out_dir
     from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import hemisphere
 
     fabric = _material_of(config, material)
     elements = hemisphere.element_count(config)
-    check_memory(elements, config.mesh.element_size_mm)
-    with owned_out_dir(out, command="api.form", results=FORM_RESULTS, overwrite=overwrite,
+    check_memory(elements, config.mesh.element_size_mm, force=force)
+    with owned_out_dir(out, command=command, results=FORM_RESULTS, overwrite=overwrite,
                        expected_bytes=output_bytes(elements, len(config.process.frames_mm))):
         summary = hemisphere.run(config, fabric, out, progress=progress)
     return FormResult(Path(out), summary)

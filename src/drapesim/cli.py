@@ -440,9 +440,9 @@ def form(
     each frame, every [checkpoint] every_min minutes and on Ctrl-C or SIGTERM; resume
     with --resume OUT.
     """
+    from drapesim import api
     from drapesim.config import load_form_config, with_overrides
     from drapesim.io.outdir import FORM_RESULTS, owned_out_dir
-    from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import hemisphere
     from drapesim.solver import RunInterrupted, SimulationUnstable
 
@@ -468,18 +468,13 @@ def form(
             cfg, base = load_form_config(config)
             cfg = with_overrides(cfg, **{"mesh.element_size_mm": element_size})
             fabric = _config_fabric(cfg, base, material)
-            elements = hemisphere.element_count(cfg)
-            check_memory(elements, cfg.mesh.element_size_mm, force=force)
             if cfg.numerics.time_step_safety > 1.0:
                 _err.print(f"warning: numerics.time_step_safety = "
                            f"{cfg.numerics.time_step_safety:g} > 1 puts the time step above "
                            "the stability estimate; expect the run to become unstable",
                            markup=False)
-            with owned_out_dir(out, command="form", results=FORM_RESULTS,
-                               overwrite=overwrite,
-                               expected_bytes=output_bytes(elements,
-                                                           len(cfg.process.frames_mm))):
-                summary = hemisphere.run(cfg, fabric, out, progress=progress)
+            summary = api.form(cfg, fabric, out=out, overwrite=overwrite, progress=progress,
+                               force=force, command="form").summary
     except SimulationUnstable as exc:
         _report_unstable(exc, out)
     except RunInterrupted as exc:

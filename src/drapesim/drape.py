@@ -128,10 +128,6 @@ class Net:
         return np.array(cells, dtype=np.int64).reshape(-1, 4)
 
 
-def _solve3(jac, res):
-    return np.linalg.solve(jac, -res)
-
-
 def _place(surface: Surface, a: np.ndarray, b: np.ndarray, guess: np.ndarray,
            d: float) -> np.ndarray | None:
     """The surface point at distance d from a and from b nearest ``guess`` (Newton on
@@ -146,7 +142,7 @@ def _place(surface: Surface, a: np.ndarray, b: np.ndarray, guess: np.ndarray,
             return p
         jac = np.array([2 * ra, 2 * rb, normal])
         try:
-            step = _solve3(jac, res)
+            step = np.linalg.solve(jac, -res)
         except np.linalg.LinAlgError:
             return None
         # limit the step: far from the root the linearisation may throw the point away

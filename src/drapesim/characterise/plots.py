@@ -15,11 +15,6 @@ _COLOURS = {("positive", True): "tab:blue", ("negative", True): "tab:orange",
             ("positive", False): "tab:green", ("negative", False): "tab:purple"}
 
 
-def _in_N_per_m(values):
-    """Plots use the unit of every file (curves.csv, material.toml): N/m."""
-    return np.asarray(values)
-
-
 def plot_tests(tests: list[NormalisedTest], averages: dict[tuple[str, bool], GroupAverage]):
     """Every test's normalised curve, the group averages, rejected tests marked."""
     rejected = {f for a in averages.values() for f in a.files_rejected}
@@ -27,18 +22,18 @@ def plot_tests(tests: list[NormalisedTest], averages: dict[tuple[str, bool], Gro
     for t in tests:
         colour = _COLOURS[(t.direction, t.stitched)]
         if t.file in rejected:
-            ax.plot(t.shear_rad, _in_N_per_m(t.fnorm_N_per_m), color="red", lw=1.0,
+            ax.plot(t.shear_rad, t.fnorm_N_per_m, color="red", lw=1.0,
                     ls="--", zorder=3)
             i = int(np.argmax(np.abs(t.shear_rad)))
             ax.annotate(f"rejected: {t.file}", (t.shear_rad[i], t.fnorm_N_per_m[i]),
                         fontsize=7, color="red", ha="right" if t.sign > 0 else "left")
         else:
-            ax.plot(t.shear_rad, _in_N_per_m(t.fnorm_N_per_m), color=colour, lw=0.5,
+            ax.plot(t.shear_rad, t.fnorm_N_per_m, color=colour, lw=0.5,
                     alpha=0.45)
     for key, a in averages.items():
         label = (f"{a.label.replace('_', ', ')}: mean of {len(a.files_used)}"
                  f" ({len(a.files_rejected)} rejected)")
-        ax.plot(a.shear_rad, _in_N_per_m(a.fnorm_N_per_m), color=_COLOURS[key], lw=2.2,
+        ax.plot(a.shear_rad, a.fnorm_N_per_m, color=_COLOURS[key], lw=2.2,
                 label=label)
     ax.plot([], [], color="red", ls="--", label="rejected test")
     ax.axhline(0, color="0.6", lw=0.6)
@@ -56,14 +51,14 @@ def plot_decomposition(averages: dict[tuple[str, bool], GroupAverage], dec: Deco
     law = dec.law
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5))
     for key, a in averages.items():
-        ax1.plot(a.shear_rad, _in_N_per_m(a.fnorm_N_per_m), color=_COLOURS[key], lw=1.5,
+        ax1.plot(a.shear_rad, a.fnorm_N_per_m, color=_COLOURS[key], lw=1.5,
                  label=a.label.replace("_", ", ") + " (mean)")
     lo = min(float(a.shear_rad.min()) for a in averages.values())
     hi = max(float(a.shear_rad.max()) for a in averages.values())
     g = np.linspace(lo, hi, 400)
-    ax1.plot(dec.yarn_points_gamma_rad, _in_N_per_m(dec.yarn_points_fnorm_N_per_m), "k.",
+    ax1.plot(dec.yarn_points_gamma_rad, dec.yarn_points_fnorm_N_per_m, "k.",
              ms=2.5, label="stitched points agreeing with unstitched (fit data)")
-    ax1.plot(g, _in_N_per_m(law.yarn_fnorm(g)), "k-", lw=1.2,
+    ax1.plot(g, law.yarn_fnorm(g), "k-", lw=1.2,
              label="yarn rotation fit (5th order)")
     ax1.set_title("Yarn rotation")
     ax1.set_xlabel("shear angle γ [rad]")
@@ -72,10 +67,10 @@ def plot_decomposition(averages: dict[tuple[str, bool], GroupAverage], dec: Deco
     ax1.grid(alpha=0.3)
 
     st = law.stitch
-    ax2.plot(dec.stitch_gamma_rad, _in_N_per_m(dec.stitch_residual_N_per_m),
+    ax2.plot(dec.stitch_gamma_rad, dec.stitch_residual_N_per_m,
              color="tab:blue", lw=1.2, label="positive stitched mean − yarn fit")
     gp = np.linspace(0.0, float(dec.stitch_gamma_rad.max()), 400)
-    ax2.plot(gp, _in_N_per_m(law.stitch_fnorm(gp)), "k-", lw=1.5, label="bilinear stitch fit")
+    ax2.plot(gp, law.stitch_fnorm(gp), "k-", lw=1.5, label="bilinear stitch fit")
     for value, name in ((st.slack_rad, "slack"), (st.damage_onset_rad, "damage onset"),
                         (st.failure_rad, "failure")):
         ax2.axvline(value, color="0.5", ls=":", lw=1)
@@ -98,12 +93,12 @@ def plot_fit(averages: dict[tuple[str, bool], GroupAverage], dec: Decomposition)
         a = averages.get(key)
         if a is None:
             continue
-        m = _in_N_per_m(a.fnorm_N_per_m)
-        s = _in_N_per_m(a.std_N_per_m)
+        m = a.fnorm_N_per_m
+        s = a.std_N_per_m
         ax.fill_between(a.shear_rad, m - s, m + s, color=_COLOURS[key], alpha=0.2, lw=0)
         ax.plot(a.shear_rad, m, color=_COLOURS[key], lw=2,
                 label=f"{a.direction} stitched: mean ± 1 s.d.")
-        ax.plot(a.shear_rad, _in_N_per_m(law.fnorm(a.shear_rad)), "k--", lw=1.3)
+        ax.plot(a.shear_rad, law.fnorm(a.shear_rad), "k--", lw=1.3)
     ax.plot([], [], "k--", label="fit: yarn rotation + stitch")
     ax.set_title(f"Fitted law against the test average (RMSE {dec.fit_rmse_percent:.2f} % "
                  "of peak)")

@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from drapesim.config import FormConfig
-from drapesim.drape import Net, SphereCap, drape_net, min_energy_pre_shear_deg
+from drapesim.drape import (
+    Net,
+    SphereCap,
+    drape_net,
+    min_energy_pre_shear_deg,
+    net_shear_energy_J,
+)
 from drapesim.materials import Fabric
 from drapesim.mesh import yarn_directions
 
@@ -109,16 +115,10 @@ def run(config: FormConfig, fabric: Fabric, out: Path, *, pre_shear_deg: float =
         plies.append({"shear_deg": shear_statistics(shear),
                       "pre_shear_deg": net.pre_shear_deg,
                       "nodes": int(net.row.size), "nodes_on_tool": int(net.on_tool.sum()),
-                      "shear_energy_J": _energy(net, fabric)})
+                      "shear_energy_J": net_shear_energy_J(net, fabric.shear)})
     summary = {"method": "min-energy" if min_energy else "kinematic",
                "spacing_mm": nets[0].spacing_m * 1e3,
                "tool": f"hemisphere of {config.tools.punch_diameter_mm:g} mm",
                "material": fabric.name, "wall_s": wall_s, "plies": plies}
     write_json(out / "summary.json", summary)
     return summary
-
-
-def _energy(net: Net, fabric: Fabric) -> float:
-    from drapesim.drape import net_shear_energy_J
-
-    return net_shear_energy_J(net, fabric.shear)
