@@ -40,12 +40,6 @@ COMPACTION_FREE_TERM = 4
 """Slots of the compaction array (materials.CompactionLaw.kernel_args)."""
 
 
-@njit(cache=True, inline="always")
-def _compaction_integral(h, h0, hf, kc, n, v0n):
-    """∫_h^h0 p(u) du [Pa·m] for p(u) = kc·((hf/u)ⁿ − v0n)."""
-    return kc * (hf**n * (h ** (1.0 - n) - h0 ** (1.0 - n)) / (n - 1.0) - v0n * (h0 - h))
-
-
 @njit(cache=True)
 def compaction_cap_thickness(area, k_limit, compaction):
     """Thickness [m] below which the law's tangent stiffness 2A·|p′(h)| would exceed
@@ -57,6 +51,35 @@ def compaction_cap_thickness(area, k_limit, compaction):
     n = compaction[COMPACTION_EXPONENT]
     hc = (2.0 * area * kc * n * hf**n / k_limit) ** (1.0 / (n + 1.0))
     return min(hc, h0)
+
+
+@njit(cache=True, inline="always")
+def _power(x, n):
+    """xⁿ for x > 0: by repeated squaring when n is a whole number up to 64 (the usual
+    case, and several times cheaper than the general power), else by pow."""
+    if n == math.floor(n) and 0.0 <= n <= 64.0:
+        k = int(n)
+        result = 1.0
+        while k > 0:
+            if k & 1:
+                result *= x
+            x *= x
+            k >>= 1
+        return result
+    return x**n
+
+
+@njit(cache=True, inline="always")
+def _law_at(h, h0, hf, kc, n, v0n):
+    """Pressure p(h) [Pa], its slope −p′(h) [Pa/m] and ∫_h^h0 p(u) du [Pa·m] of
+    p(u) = kc·((hf/u)ⁿ − v0n), from one power: with r = (hf/h)ⁿ,
+    −p′ = kc·n·r/h and hfⁿ·h^(1−n) = h·r."""
+    r = _power(hf / h, n)
+    r0 = _power(hf / h0, n)
+    p = kc * (r - v0n)
+    slope = kc * n * r / h
+    integral = kc * ((h * r - h0 * r0) / (n - 1.0) - v0n * (h0 - h))
+    return p, slope, integral
 
 
 @njit(cache=True)
@@ -71,11 +94,11 @@ def compaction_normal_capped(d, area, hc, k_limit, compaction):
     n = compaction[COMPACTION_EXPONENT]
     v0n = compaction[COMPACTION_FREE_TERM]
     if h >= hc:
-        p = kc * ((hf / h) ** n - v0n)
-        stiffness = 2.0 * area * kc * n * hf**n * h ** (-n - 1.0)
-        return area * p, stiffness, 0.5 * area * _compaction_integral(h, h0, hf, kc, n, v0n)
-    fc = area * kc * ((hf / hc) ** n - v0n)
-    ec = 0.5 * area * _compaction_integral(hc, h0, hf, kc, n, v0n)
+        p, slope, integral = _law_at(h, h0, hf, kc, n, v0n)
+        return area * p, 2.0 * area * slope, 0.5 * area * integral
+    pc, _, integral = _law_at(hc, h0, hf, kc, n, v0n)
+    fc = area * pc
+    ec = 0.5 * area * integral
     over = 0.5 * (hc - h)
     return fc + k_limit * over, k_limit, ec + fc * over + 0.5 * k_limit * over * over
 
