@@ -31,7 +31,7 @@ import numpy as np
 from _machine import machine_line
 
 from drapesim.checkpoint import read_checkpoint
-from drapesim.config import FormConfig, load_form_config
+from drapesim.config import FormConfig, load_form_config, with_overrides
 from drapesim.materials import load_material
 from drapesim.scenarios import hemisphere
 from drapesim.solver import ExplicitSolver, HeldNodes
@@ -51,13 +51,16 @@ def _apply_tools(solver, setup, t: float, args: tuple) -> None:
     stage.upper.apply(solver, stage.platen_z_m, stage.platen_v_m_per_s, *args)
 
 
-def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None) -> dict:
+def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None,
+            geometry_every: int | None = None) -> dict:
     if checkpoint_dir is None:
         config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
         fabric = load_material("fcim359")
     else:
         config, _ = load_form_config(checkpoint_dir / "config.toml")
         fabric = load_material(checkpoint_dir / "material.toml")
+    if geometry_every is not None:
+        config = with_overrides(config, **{"numerics.contact_geometry_every": geometry_every})
     setup = hemisphere.build(config, fabric)
     model, stage = setup.model, setup.stage
     solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
@@ -102,6 +105,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--checkpoint", type=Path, default=None,
                         help="a forming run's folder: time the step at its checkpoint")
+    parser.add_argument("--contact-geometry-every", type=int, default=None,
+                        help="numerics.contact_geometry_every (default: the config's)")
     args = parser.parse_args()
     print(machine_line(), f"numba threads {numba.get_num_threads()}")
     print("| element | punch | elements | membrane | tools | ply–ply | update | whole step "
@@ -110,7 +115,7 @@ def main() -> None:
     runs = ([(None, args.checkpoint)] if args.checkpoint is not None
             else [(float(x), None) for x in args.sizes.split(",")])
     for size, checkpoint_dir in runs:
-        r = measure(size, args.steps, checkpoint_dir)
+        r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every)
         ns = r["ns"]
         print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
               f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "

@@ -19,6 +19,7 @@ from drapesim.kernels.plyply import (
     element_neighbours,
     master_patches,
     plyply_contact,
+    plyply_contact_frozen,
     scatter_plyply,
 )
 from drapesim.materials import load_material
@@ -91,24 +92,123 @@ def _patches(x, elem):
     return patch
 
 
-def _pair(x, side=1.0, mu=0.0, v=None):
-    elem = np.array([[0, 1, 2, 3]])
-    nb = element_neighbours(elem)
-    n = len(x)
-    out = dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
-               ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
-               cf=np.zeros((1, MAX_ACTIVE, 3)), cw=np.zeros((1, MAX_ACTIVE, 4)),
-               loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
-    plyply_contact(np.array([4]), out["pair"], elem, nb, _patches(x, elem),
-                   np.asarray(x, float), np.zeros((n, 3)) if v is None else v,
-                   np.full(n, MASS), side, 0.4e-3, 0.1, 0.0, mu, DT, out["ff"], out["fn"],
-                   out["sf"], out["ce"], out["cf"], out["cw"], out["loss"], out["damp"],
-                   out["pen"])
+def _slot_state():
+    """The per-slave arrays of the ply–ply kernels for one slave."""
+    return dict(pair=np.array([0]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
+                ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
+                cf=np.zeros((1, MAX_ACTIVE, 3)), cw=np.zeros((1, MAX_ACTIVE, 4)),
+                cn=np.zeros((1, MAX_ACTIVE, 3)),
+                loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
+
+
+def _nodal_forces(elem, out, n):
+    """The slave's force on node 4 and the reactions on the master's nodes [n, 3]."""
     f = np.zeros((n, 3))
     f[4] = out["sf"][0]
     scatter_plyply(np.array([4]), elem, 0, 4, out["sf"] * 0.0, out["ce"], out["cf"],
                    out["cw"], 2, f)
-    return out["pen"][0], f
+    return f
+
+
+def _pair(x, side=1.0, mu=0.0, v=None, margin=0.0):
+    elem = np.array([[0, 1, 2, 3]])
+    nb = element_neighbours(elem)
+    n = len(x)
+    out = _slot_state()
+    plyply_contact(np.array([4]), out["pair"], elem, nb, _patches(x, elem),
+                   np.asarray(x, float), np.zeros((n, 3)) if v is None else v,
+                   np.full(n, MASS), side, 0.4e-3, margin, 0.1, 0.0, mu, DT, out["ff"],
+                   out["fn"], out["sf"], out["ce"], out["cf"], out["cw"], out["cn"],
+                   out["loss"], out["damp"], out["pen"])
+    return out["pen"][0], _nodal_forces(elem, out, n), out
+
+
+def _central_gradient(energy, x, h=1e-10):
+    """∂energy/∂x [n, 3] by central differences of step h (m)."""
+    grad = np.zeros_like(x)
+    for a in range(x.shape[0]):
+        for k in range(3):
+            xp = x.copy()
+            xm = x.copy()
+            xp[a, k] += h
+            xm[a, k] -= h
+            grad[a, k] = (energy(xp) - energy(xm)) / (2 * h)
+    return grad
+
+
+def _frozen_setup(x, margin):
+    """Slots of the one-element master at positions x (the geometry update)."""
+    return np.array([[0, 1, 2, 3]]), _pair(x, margin=margin)[2]
+
+
+def _frozen(elem, state, x):
+    """Energy and nodal forces [n, 3] of the slots in ``state`` at positions x."""
+    n = len(x)
+    out = {k: v.copy() for k, v in state.items()}
+    plyply_contact_frozen(np.array([4]), elem, np.asarray(x, float), np.zeros((n, 3)),
+                          np.full(n, MASS), 0.4e-3, 0.1, 0.0, 0.0, DT, out["ff"],
+                          out["fn"], out["sf"], out["ce"], out["cf"], out["cw"], out["cn"],
+                          out["loss"], out["damp"], out["pen"])
+    return out["pen"][0], _nodal_forces(elem, out, n)
+
+
+_WARPED = np.array([[0, 0, 0], [1, 0, 0.05], [1.1, 1, 0.1], [0, 0.9, -0.05],
+                    [0.7, 0.3, 0.25]], float) * 1e-3
+
+
+def test_frozen_contact_points_give_the_update_steps_forces():
+    # on the step of the update itself the frozen slots reproduce the closest-point
+    # forces (to rounding: the distance is taken from the weights instead of the patch)
+    x = _WARPED.copy()
+    elem, state = _frozen_setup(x, margin=0.04e-3)
+    energy, force = _frozen(elem, state, x)
+    assert energy == pytest.approx(_pair(x)[0], rel=1e-12)
+    np.testing.assert_allclose(force, _pair(x)[1], rtol=1e-12, atol=1e-15)
+
+
+def test_frozen_contact_force_is_gradient_of_its_energy():
+    # after the nodes have moved (the slave slid 20 µm, the master tilted), the frozen
+    # contact point's penalty is still a potential: the force is its exact gradient
+    x = _WARPED.copy()
+    elem, state = _frozen_setup(x, margin=0.04e-3)
+    x[4] += [20e-6, -10e-6, -5e-6]
+    x[2, 2] += 10e-6
+    energy, force = _frozen(elem, state, x)
+    assert energy > 0
+    grad = _central_gradient(lambda y: _frozen(elem, state, y)[0], x)
+    np.testing.assert_allclose(force, -grad, rtol=1e-6, atol=1e-6 * np.abs(grad).max())
+    np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
+    # against the closest-point contact at the new positions: the penetration, so the
+    # size of the push, differs at second order in the slide (the distance is
+    # stationary at the closest point); its direction and its share among the master
+    # nodes at first order (the frozen normal and weights of this strongly warped
+    # element)
+    closest = _pair(x)[1]
+    assert np.linalg.norm(force[4]) == pytest.approx(np.linalg.norm(closest[4]), rel=1e-3)
+    x_small = _WARPED.copy()
+    x_small[4] += [2e-6, -1e-6, -0.5e-6]
+    x_small[2, 2] += 1e-6
+    small, closest_small = _frozen(elem, state, x_small)[1], _pair(x_small)[1]
+    ratio = (np.abs(small - closest_small).max() / np.abs(force - closest).max())
+    assert 0.05 < ratio < 0.15  # ten times less slide, ten times less difference
+
+
+def test_a_contact_beginning_between_updates_acts_at_once():
+    # at the update the slave lies 10 µm beyond the contact distance (0.4 mm) over a flat
+    # element: no force. Within the margin it keeps its slot, so it is pushed as soon as
+    # it closes in; without the margin it is not
+    flat = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.4, 0.41]],
+                    float) * 1e-3
+    elem, kept = _frozen_setup(flat, margin=0.04e-3)
+    _, dropped = _frozen_setup(flat, margin=0.0)
+    assert _pair(flat)[0] == 0.0
+    assert _frozen(elem, kept, flat)[0] == 0.0
+    closer = flat.copy()
+    closer[4, 2] = 0.36e-3
+    energy, force = _frozen(elem, kept, closer)
+    assert energy == pytest.approx(0.5 * 0.1 * 0.5 * MASS / DT**2 * 0.04e-3**2, rel=1e-9)
+    np.testing.assert_allclose(force, _pair(closer)[1], rtol=1e-9)
+    assert _frozen(elem, dropped, closer)[0] == 0.0
 
 
 @pytest.mark.parametrize("side", [1.0, -1.0])
@@ -117,17 +217,9 @@ def test_plyply_force_is_gradient_of_penalty_energy(side):
     x = np.array([[0, 0, 0], [1, 0, 0.05], [1.1, 1, 0.1], [0, 0.9, -0.05],
                   [0.7, 0.3, 0.0]], float) * 1e-3
     x[4, 2] = side * 0.25e-3
-    energy, force = _pair(x, side)
+    energy, force, _ = _pair(x, side)
     assert energy > 0
-    h = 1e-10
-    grad = np.zeros_like(x)
-    for a in range(5):
-        for k in range(3):
-            xp = x.copy()
-            xm = x.copy()
-            xp[a, k] += h
-            xm[a, k] -= h
-            grad[a, k] = (_pair(xp, side)[0] - _pair(xm, side)[0]) / (2 * h)
+    grad = _central_gradient(lambda y: _pair(y, side)[0], x)
     np.testing.assert_allclose(force, -grad, rtol=1e-6, atol=1e-6 * np.abs(grad).max())
     # action = reaction
     np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
@@ -182,14 +274,12 @@ def _grid_pair(x, slave_index, side=1.0, cells=2, start=0):
     elem = _grid_elements(cells)
     nb = element_neighbours(elem)
     n = len(x)
-    out = dict(pair=np.array([start]), ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
-               ce=np.zeros((1, MAX_ACTIVE), dtype=np.int64),
-               cf=np.zeros((1, MAX_ACTIVE, 3)), cw=np.zeros((1, MAX_ACTIVE, 4)),
-               loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
+    out = _slot_state()
+    out["pair"][0] = start
     plyply_contact(np.array([slave_index]), out["pair"], elem, nb, _patches(x, elem),
                    np.asarray(x, float), np.zeros((n, 3)), np.full(n, MASS), side, 0.4e-3,
-                   0.1, 0.0, 0.0, DT, out["ff"], out["fn"], out["sf"], out["ce"], out["cf"],
-                   out["cw"], out["loss"], out["damp"], out["pen"])
+                   0.0, 0.1, 0.0, 0.0, DT, out["ff"], out["fn"], out["sf"], out["ce"],
+                   out["cf"], out["cw"], out["cn"], out["loss"], out["damp"], out["pen"])
     f = np.zeros((n, 3))
     scatter_plyply(np.array([slave_index]), elem, 0, int(elem.max()) + 1, out["sf"],
                    out["ce"], out["cf"], out["cw"], 3, f)
@@ -214,15 +304,7 @@ def test_plyply_force_is_gradient_in_a_valley(slave_xy):
     x = _valley(slave_xy)
     energy, force, _ = _grid_pair(x, 9)
     assert energy > 0
-    h = 1e-10
-    grad = np.zeros_like(x)
-    for a in range(len(x)):
-        for k in range(3):
-            xp = x.copy()
-            xm = x.copy()
-            xp[a, k] += h
-            xm[a, k] -= h
-            grad[a, k] = (_grid_pair(xp, 9)[0] - _grid_pair(xm, 9)[0]) / (2 * h)
+    grad = _central_gradient(lambda y: _grid_pair(y, 9)[0], x)
     np.testing.assert_allclose(force, -grad, rtol=1e-5, atol=1e-5 * np.abs(grad).max())
     np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
 

@@ -374,12 +374,126 @@ def _beyond_reach(patch, c, sx, sy, sz, reach):
     return gx * gx + gy * gy + gz * gz >= reach * reach
 
 
+@njit(cache=True, inline="always")
+def _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass, offset,
+                 penalty_alpha, damping_ratio, friction_coefficient, dt, friction_force,
+                 normal_force, slave_force, contact_elems, contact_force, contact_weights,
+                 contact_normal, friction_loss, damping_loss, penalty_energy):
+    """Forces of slave s (node n) from its slots: each element in a slot pushes with the
+    penalty of p = offset − n̂·(x_s − Σ_a w_a·x_a), n̂ and w_a the slot's contact normal
+    and weights, plus normal damping; friction through the slot penetrated most. Writes
+    slave_force, contact_force, normal_force, penalty_energy, friction_force; adds the
+    losses."""
+    for k in range(3):
+        slave_force[s, k] = 0.0
+    # constant stiffness per slave (half its mass: the pair's effective mass when it
+    # faces a node of equal mass): a stiffness that changed as the node slid would
+    # not be conservative
+    m = 0.5 * node_mass[n]
+    kp = penalty_alpha * m / (dt * dt)
+    cdamp = 2.0 * damping_ratio * math.sqrt(kp * m)
+    sx = node_x[n, 0]
+    sy = node_x[n, 1]
+    sz = node_x[n, 2]
+    fn_sum = 0.0
+    energy = 0.0
+    dom = -1
+    dom_p = 0.0
+    for j in range(MAX_ACTIVE):
+        c = contact_elems[s, j]
+        if c < 0:
+            continue
+        i0 = master_elem_nodes[c, 0]
+        i1 = master_elem_nodes[c, 1]
+        i2 = master_elem_nodes[c, 2]
+        i3 = master_elem_nodes[c, 3]
+        w0 = contact_weights[s, j, 0]
+        w1 = contact_weights[s, j, 1]
+        w2 = contact_weights[s, j, 2]
+        w3 = contact_weights[s, j, 3]
+        cnx = contact_normal[s, j, 0]
+        cny = contact_normal[s, j, 1]
+        cnz = contact_normal[s, j, 2]
+        d = ((sx - (w0 * node_x[i0, 0] + w1 * node_x[i1, 0] + w2 * node_x[i2, 0]
+                    + w3 * node_x[i3, 0])) * cnx
+             + (sy - (w0 * node_x[i0, 1] + w1 * node_x[i1, 1] + w2 * node_x[i2, 1]
+                      + w3 * node_x[i3, 1])) * cny
+             + (sz - (w0 * node_x[i0, 2] + w1 * node_x[i1, 2] + w2 * node_x[i2, 2]
+                      + w3 * node_x[i3, 2])) * cnz)
+        p = offset - d
+        if p <= 0.0:
+            contact_force[s, j, 0] = 0.0
+            contact_force[s, j, 1] = 0.0
+            contact_force[s, j, 2] = 0.0
+            continue
+        vn = ((node_v[n, 0] - (w0 * node_v[i0, 0] + w1 * node_v[i1, 0]
+                               + w2 * node_v[i2, 0] + w3 * node_v[i3, 0])) * cnx
+              + (node_v[n, 1] - (w0 * node_v[i0, 1] + w1 * node_v[i1, 1]
+                                 + w2 * node_v[i2, 1] + w3 * node_v[i3, 1])) * cny
+              + (node_v[n, 2] - (w0 * node_v[i0, 2] + w1 * node_v[i1, 2]
+                                 + w2 * node_v[i2, 2] + w3 * node_v[i3, 2])) * cnz)
+        fn = kp * p
+        fd = -cdamp * vn
+        if fn + fd < 0.0:  # damping may not pull the surfaces together
+            fd = -fn
+        damping_loss[s] += -fd * vn * dt
+        fn_sum += fn
+        energy += 0.5 * fn * p
+        f = fn + fd
+        contact_force[s, j, 0] = f * cnx
+        contact_force[s, j, 1] = f * cny
+        contact_force[s, j, 2] = f * cnz
+        slave_force[s, 0] += f * cnx
+        slave_force[s, 1] += f * cny
+        slave_force[s, 2] += f * cnz
+        if p > dom_p:
+            dom_p = p
+            dom = j
+    normal_force[s] = fn_sum
+    penalty_energy[s] = energy
+    if dom < 0:
+        friction_force[s, 0] = 0.0
+        friction_force[s, 1] = 0.0
+        friction_force[s, 2] = 0.0
+        return
+    c = contact_elems[s, dom]
+    dw0 = contact_weights[s, dom, 0]
+    dw1 = contact_weights[s, dom, 1]
+    dw2 = contact_weights[s, dom, 2]
+    dw3 = contact_weights[s, dom, 3]
+    i0 = master_elem_nodes[c, 0]
+    i1 = master_elem_nodes[c, 1]
+    i2 = master_elem_nodes[c, 2]
+    i3 = master_elem_nodes[c, 3]
+    vx = node_v[n, 0] - (dw0 * node_v[i0, 0] + dw1 * node_v[i1, 0]
+                         + dw2 * node_v[i2, 0] + dw3 * node_v[i3, 0])
+    vy = node_v[n, 1] - (dw0 * node_v[i0, 1] + dw1 * node_v[i1, 1]
+                         + dw2 * node_v[i2, 1] + dw3 * node_v[i3, 1])
+    vz = node_v[n, 2] - (dw0 * node_v[i0, 2] + dw1 * node_v[i1, 2]
+                         + dw2 * node_v[i2, 2] + dw3 * node_v[i3, 2])
+    fx, fy, fz, ft, loss = coulomb_return_mapping(
+        friction_force[s, 0], friction_force[s, 1], friction_force[s, 2],
+        contact_normal[s, dom, 0], contact_normal[s, dom, 1], contact_normal[s, dom, 2],
+        vx, vy, vz, kp, dt, friction_coefficient, fn_sum)
+    friction_loss[s] += loss
+    friction_force[s, 0] = fx
+    friction_force[s, 1] = fy
+    friction_force[s, 2] = fz
+    penalty_energy[s] = energy + 0.5 * ft * ft / kp
+    slave_force[s, 0] += fx
+    slave_force[s, 1] += fy
+    slave_force[s, 2] += fz
+    contact_force[s, dom, 0] += fx
+    contact_force[s, dom, 1] += fy
+    contact_force[s, dom, 2] += fz
+
+
 @njit(parallel=True, cache=True)
 def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patch, node_x,
-                   node_v, node_mass, side, offset, penalty_alpha, damping_ratio,
+                   node_v, node_mass, side, offset, margin, penalty_alpha, damping_ratio,
                    friction_coefficient, dt,
                    friction_force, normal_force, slave_force, contact_elems, contact_force,
-                   contact_weights,
+                   contact_weights, contact_normal,
                    friction_loss, damping_loss, penalty_energy):
     """Per-slave contact forces against the master surface (N).
 
@@ -412,24 +526,27 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patc
     element walks to the neighbour and ``pair`` [s] follows the element of the ring whose
     distance is closest to the contact distance. More than MAX_ACTIVE elements within
     reach (a crumpled master) keep the first found.
+    The elements within ``offset + margin`` of the slave keep a slot (those beyond the
+    contact distance by less than ``margin`` with no force yet), and the contact point's
+    unit normal goes into contact_normal [s, MAX_ACTIVE, 3]: plyply_contact_frozen
+    reuses these slots, weights and normals on the following steps (the distance to a
+    frozen contact point changes with the node positions, so the penetration and the
+    forces stay exact gradients of their energy; a margin of 0 and a new geometry every
+    step is the plain closest-point contact).
     State: friction_force [s, 3]. Accumulated: friction_loss, damping_loss [s] (J);
     penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
         e = pair[s]
-        # contact_force and contact_weights are written (not zeroed) for the slots that
-        # act; the scatter reads only those
         for j in range(MAX_ACTIVE):
             contact_elems[s, j] = -1
-        for k in range(3):
-            slave_force[s, k] = 0.0
-        normal_force[s] = 0.0
-        penalty_energy[s] = 0.0
-        if e < 0:
-            friction_force[s, 0] = 0.0
-            friction_force[s, 1] = 0.0
-            friction_force[s, 2] = 0.0
-            continue
         n = slave_nodes[s]
+        if e < 0:
+            _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
+                         offset, penalty_alpha, damping_ratio, friction_coefficient, dt,
+                         friction_force, normal_force, slave_force, contact_elems,
+                         contact_force, contact_weights, contact_normal, friction_loss,
+                         damping_loss, penalty_energy)
+            continue
         lim = 1.0 + PROJECTION_TOLERANCE
         sx = node_x[n, 0]
         sy = node_x[n, 1]
@@ -448,126 +565,71 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patc
             e = nb
             xi, eta, usable = _project(patch, e, sx, sy, sz)
         pair[s] = e
-        if not usable or abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH:
-            friction_force[s, 0] = 0.0
-            friction_force[s, 1] = 0.0
-            friction_force[s, 2] = 0.0
-            continue
-        # constant stiffness per slave (half its mass: the pair's effective mass when it
-        # faces a node of equal mass): a stiffness that changed as the node slid would
-        # not be conservative
-        m = 0.5 * node_mass[n]
-        kp = penalty_alpha * m / (dt * dt)
-        cdamp = 2.0 * damping_ratio * math.sqrt(kp * m)
-        nearest = math.inf
-        fn_sum = 0.0
-        energy = 0.0
-        dom = -1
-        dom_p = 0.0
-        dnx = dny = dnz = 0.0
-        slot = 0
-        for k in range(RING):
-            c = _ring_element(master_neighbours, e, k)
-            if c < 0 or _beyond_reach(patch, c, sx, sy, sz, offset):
-                continue
-            if k == 0:
-                sxi = xi
-                seta = eta
-            else:
-                sxi, seta, usable = _project(patch, c, sx, sy, sz)
-                if not usable:
+        if usable and abs(xi) <= EDGE_REACH and abs(eta) <= EDGE_REACH:
+            nearest = math.inf
+            slot = 0
+            for k in range(RING):
+                c = _ring_element(master_neighbours, e, k)
+                if c < 0 or _beyond_reach(patch, c, sx, sy, sz, offset + margin):
                     continue
-            cxi, ceta, w0, w1, w2, w3, cnx, cny, cnz, d = _closest_on_element(
-                patch, node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
-            if d < 0.0 and (abs(cxi) > 1.0 or abs(ceta) > 1.0):
-                # beyond this element's edge and behind its plane: at a ridge that plane
-                # rises above the neighbour; it would see a penetration out of nothing
-                continue
-            if d < -offset:
-                # more than the contact distance behind the surface: the layer of a fold
-                # on the far side, not a surface the node has pushed into
-                continue
-            # pair with the element whose distance is closest to the contact distance,
-            # the rule of the global pairing, so that a pairing is not undone here
-            ag = abs(d - offset)
-            if ag < nearest:
-                nearest = ag
-                pair[s] = c
-            p = offset - d
-            if p <= 0.0 or slot == MAX_ACTIVE:
-                continue
-            j = slot
-            slot += 1
-            i0 = master_elem_nodes[c, 0]
-            i1 = master_elem_nodes[c, 1]
-            i2 = master_elem_nodes[c, 2]
-            i3 = master_elem_nodes[c, 3]
-            vn = ((node_v[n, 0] - (w0 * node_v[i0, 0] + w1 * node_v[i1, 0]
-                                   + w2 * node_v[i2, 0] + w3 * node_v[i3, 0])) * cnx
-                  + (node_v[n, 1] - (w0 * node_v[i0, 1] + w1 * node_v[i1, 1]
-                                     + w2 * node_v[i2, 1] + w3 * node_v[i3, 1])) * cny
-                  + (node_v[n, 2] - (w0 * node_v[i0, 2] + w1 * node_v[i1, 2]
-                                     + w2 * node_v[i2, 2] + w3 * node_v[i3, 2])) * cnz)
-            fn = kp * p
-            fd = -cdamp * vn
-            if fn + fd < 0.0:  # damping may not pull the surfaces together
-                fd = -fn
-            damping_loss[s] += -fd * vn * dt
-            fn_sum += fn
-            energy += 0.5 * fn * p
-            f = fn + fd
-            contact_elems[s, j] = c
-            contact_force[s, j, 0] = f * cnx
-            contact_force[s, j, 1] = f * cny
-            contact_force[s, j, 2] = f * cnz
-            contact_weights[s, j, 0] = w0
-            contact_weights[s, j, 1] = w1
-            contact_weights[s, j, 2] = w2
-            contact_weights[s, j, 3] = w3
-            slave_force[s, 0] += f * cnx
-            slave_force[s, 1] += f * cny
-            slave_force[s, 2] += f * cnz
-            if p > dom_p:
-                dom_p = p
-                dom = j
-                dnx = cnx
-                dny = cny
-                dnz = cnz
-        normal_force[s] = fn_sum
-        if dom < 0:
-            friction_force[s, 0] = 0.0
-            friction_force[s, 1] = 0.0
-            friction_force[s, 2] = 0.0
-            continue
-        c = contact_elems[s, dom]
-        dw0 = contact_weights[s, dom, 0]
-        dw1 = contact_weights[s, dom, 1]
-        dw2 = contact_weights[s, dom, 2]
-        dw3 = contact_weights[s, dom, 3]
-        i0 = master_elem_nodes[c, 0]
-        i1 = master_elem_nodes[c, 1]
-        i2 = master_elem_nodes[c, 2]
-        i3 = master_elem_nodes[c, 3]
-        vx = node_v[n, 0] - (dw0 * node_v[i0, 0] + dw1 * node_v[i1, 0]
-                             + dw2 * node_v[i2, 0] + dw3 * node_v[i3, 0])
-        vy = node_v[n, 1] - (dw0 * node_v[i0, 1] + dw1 * node_v[i1, 1]
-                             + dw2 * node_v[i2, 1] + dw3 * node_v[i3, 1])
-        vz = node_v[n, 2] - (dw0 * node_v[i0, 2] + dw1 * node_v[i1, 2]
-                             + dw2 * node_v[i2, 2] + dw3 * node_v[i3, 2])
-        fx, fy, fz, ft, loss = coulomb_return_mapping(
-            friction_force[s, 0], friction_force[s, 1], friction_force[s, 2], dnx, dny, dnz,
-            vx, vy, vz, kp, dt, friction_coefficient, fn_sum)
-        friction_loss[s] += loss
-        friction_force[s, 0] = fx
-        friction_force[s, 1] = fy
-        friction_force[s, 2] = fz
-        penalty_energy[s] = energy + 0.5 * ft * ft / kp
-        slave_force[s, 0] += fx
-        slave_force[s, 1] += fy
-        slave_force[s, 2] += fz
-        contact_force[s, dom, 0] += fx
-        contact_force[s, dom, 1] += fy
-        contact_force[s, dom, 2] += fz
+                if k == 0:
+                    sxi = xi
+                    seta = eta
+                else:
+                    sxi, seta, usable = _project(patch, c, sx, sy, sz)
+                    if not usable:
+                        continue
+                cxi, ceta, w0, w1, w2, w3, cnx, cny, cnz, d = _closest_on_element(
+                    patch, node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
+                if d < 0.0 and (abs(cxi) > 1.0 or abs(ceta) > 1.0):
+                    # beyond this element's edge and behind its plane: at a ridge that
+                    # plane rises above the neighbour; it would see a penetration out of
+                    # nothing
+                    continue
+                if d < -offset:
+                    # more than the contact distance behind the surface: the layer of a
+                    # fold on the far side, not a surface the node has pushed into
+                    continue
+                # pair with the element whose distance is closest to the contact
+                # distance, the rule of the global pairing, so that a pairing is not
+                # undone here
+                ag = abs(d - offset)
+                if ag < nearest:
+                    nearest = ag
+                    pair[s] = c
+                if offset - d <= -margin or slot == MAX_ACTIVE:
+                    continue
+                contact_elems[s, slot] = c
+                contact_weights[s, slot, 0] = w0
+                contact_weights[s, slot, 1] = w1
+                contact_weights[s, slot, 2] = w2
+                contact_weights[s, slot, 3] = w3
+                contact_normal[s, slot, 0] = cnx
+                contact_normal[s, slot, 1] = cny
+                contact_normal[s, slot, 2] = cnz
+                slot += 1
+        _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
+                     offset, penalty_alpha, damping_ratio, friction_coefficient, dt,
+                     friction_force, normal_force, slave_force, contact_elems,
+                     contact_force, contact_weights, contact_normal, friction_loss,
+                     damping_loss, penalty_energy)
+
+
+@njit(parallel=True, cache=True)
+def plyply_contact_frozen(slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
+                          offset, penalty_alpha, damping_ratio, friction_coefficient, dt,
+                          friction_force, normal_force, slave_force, contact_elems,
+                          contact_force, contact_weights, contact_normal, friction_loss,
+                          damping_loss, penalty_energy):
+    """The forces of plyply_contact from the slots, weights and normals it found last
+    (same arguments and outputs; no search, no closest-point iteration): on the steps
+    between two geometry updates."""
+    for s in prange(slave_nodes.shape[0]):
+        _slot_forces(s, slave_nodes[s], slave_nodes, master_elem_nodes, node_x, node_v,
+                     node_mass, offset, penalty_alpha, damping_ratio, friction_coefficient,
+                     dt, friction_force, normal_force, slave_force, contact_elems,
+                     contact_force, contact_weights, contact_normal, friction_loss,
+                     damping_loss, penalty_energy)
 
 
 @njit(parallel=True, cache=True)

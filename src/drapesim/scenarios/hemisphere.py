@@ -29,6 +29,7 @@ from drapesim.kernels.plyply import (
     master_patches,
     pair_slaves,
     plyply_contact,
+    plyply_contact_frozen,
     scatter_plyply,
 )
 from drapesim.materials import Fabric
@@ -196,6 +197,12 @@ class PlyPlyContact(_ContactEnergies):
     """Distance of the two mid-surfaces in contact (the ply thickness) [m]."""
     search_interval: int = 500
     """Steps between global pairings; in between, nodes walk to neighbouring elements."""
+    geometry_every: int = 1
+    """Steps between closest-point updates; in between, the contact points found last
+    (element, weights, normal) carry the forces (kernels.plyply.plyply_contact_frozen)."""
+    geometry_margin_m: float = 0.0
+    """Elements this much beyond the contact distance keep a slot at an update, so that
+    a contact that begins between two updates acts from its first step [m]."""
 
     def __post_init__(self):
         ns = self.slave_nodes.shape[0]
@@ -207,6 +214,10 @@ class PlyPlyContact(_ContactEnergies):
         self.contact_elems = np.full((ns, MAX_ACTIVE), -1, dtype=np.int64)
         self.contact_force = np.zeros((ns, MAX_ACTIVE, 3))
         self.contact_weights = np.zeros((ns, MAX_ACTIVE, 4))
+        self.contact_normal = np.zeros((ns, MAX_ACTIVE, 3))
+        if self.geometry_every < 1:
+            raise ValueError("geometry_every must be at least 1")
+        self._since_geometry = self.geometry_every
         self.master_node_lo = int(self.master_elem_nodes.min())
         self.master_node_hi = int(self.master_elem_nodes.max()) + 1
         self.friction_loss = np.zeros(ns)
@@ -224,10 +235,14 @@ class PlyPlyContact(_ContactEnergies):
         self.neighbours = element_neighbours(self.master_elem_nodes)
 
     STATE = ("pair", "friction_force", "normal_force", "slave_force", "friction_loss",
-             "damping_loss", "penalty_energy")
-    """Arrays that carry over from step to step or are read after it. contact_elems,
-    contact_force and contact_weights are rewritten by every step before they are read;
-    the spatial hash by every pairing, the patches by every step."""
+             "damping_loss", "penalty_energy", "contact_elems", "contact_weights",
+             "contact_normal")
+    """Arrays that carry over from step to step or are read after it (the contact points
+    between two geometry updates); contact_force is rewritten by every step before it is
+    read, the spatial hash by every pairing, the patches by every geometry update."""
+    OPTIONAL_STATE = ("contact_elems", "contact_weights", "contact_normal")
+    """Absent from checkpoints written before the geometry updates existed (those runs
+    updated it every step: the next step then updates it)."""
 
     def _pair(self, node_x: np.ndarray) -> None:
         build_hash(self.patch, self.cell_size, self.cell_start, self.cell_items,
@@ -241,16 +256,28 @@ class PlyPlyContact(_ContactEnergies):
 
     def apply(self, solver, offset: float, alpha: float, damping: float) -> None:
         s, m = solver.state, solver.model
-        master_patches(s.node_x, self.master_elem_nodes, self.patch)
-        if self._steps_since >= self.search_interval:
-            self._pair(s.node_x)
+        if self._since_geometry >= self.geometry_every:
+            master_patches(s.node_x, self.master_elem_nodes, self.patch)
+            if self._steps_since >= self.search_interval:
+                self._pair(s.node_x)
+            plyply_contact(self.slave_nodes, self.pair, self.master_elem_nodes,
+                           self.neighbours, self.patch, s.node_x, s.node_v, m.node_mass,
+                           self.side, offset, self.geometry_margin_m, alpha, damping,
+                           self.friction, solver.dt, self.friction_force, self.normal_force,
+                           self.slave_force, self.contact_elems, self.contact_force,
+                           self.contact_weights, self.contact_normal, self.friction_loss,
+                           self.damping_loss, self.penalty_energy)
+            self._since_geometry = 0
+        else:
+            plyply_contact_frozen(self.slave_nodes, self.master_elem_nodes, s.node_x,
+                                  s.node_v, m.node_mass, offset, alpha, damping,
+                                  self.friction, solver.dt, self.friction_force,
+                                  self.normal_force, self.slave_force, self.contact_elems,
+                                  self.contact_force, self.contact_weights,
+                                  self.contact_normal, self.friction_loss,
+                                  self.damping_loss, self.penalty_energy)
+        self._since_geometry += 1
         self._steps_since += 1
-        plyply_contact(self.slave_nodes, self.pair, self.master_elem_nodes, self.neighbours,
-                       self.patch, s.node_x, s.node_v, m.node_mass, self.side, offset, alpha,
-                       damping, self.friction,
-                       solver.dt, self.friction_force, self.normal_force, self.slave_force,
-                       self.contact_elems, self.contact_force, self.contact_weights,
-                       self.friction_loss, self.damping_loss, self.penalty_energy)
         scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
                        self.master_node_hi, self.slave_force, self.contact_elems,
                        self.contact_force, self.contact_weights, numba.get_num_threads(),
@@ -350,6 +377,7 @@ class FormingStage:
             arrays.update({f"{name}.{a}": getattr(contact, a) for a in contact.STATE})
             if isinstance(contact, PlyPlyContact):
                 scalars[f"{name}.steps_since"] = contact._steps_since
+                scalars[f"{name}.since_geometry"] = contact._since_geometry
         return arrays, scalars
 
     def restore(self, arrays: dict[str, np.ndarray], scalars: dict) -> None:
@@ -361,10 +389,16 @@ class FormingStage:
                 continue
             setattr(self, n, float(scalars[n]))
         for name, contact in self._contacts():
+            optional = getattr(contact, "OPTIONAL_STATE", ())
             for a in contact.STATE:
+                if a in optional and f"{name}.{a}" not in arrays:
+                    continue
                 copy_into(getattr(contact, a), arrays[f"{name}.{a}"], f"{name}.{a}")
             if isinstance(contact, PlyPlyContact):
                 contact._steps_since = int(scalars[f"{name}.steps_since"])
+                key = f"{name}.since_geometry"
+                contact._since_geometry = (int(scalars[key]) if key in scalars
+                                           else contact.geometry_every)
 
     def _contacts(self):
         yield "punch", self.punch
@@ -474,11 +508,19 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 master_elem_nodes=np.ascontiguousarray(
                     model.elem_nodes[e_off[master]:e_off[master + 1]]),
                 friction=config.process.friction_fabric_fabric, element_size_m=h,
-                node_count=n, side=side, contact_distance_m=t))
+                node_count=n, side=side, contact_distance_m=t,
+                geometry_every=num.contact_geometry_every,
+                geometry_margin_m=(GEOMETRY_MARGIN * t if num.contact_geometry_every > 1
+                                   else 0.0)))
     return FormingSetup(config, fabric, model, stage, motion,
                         [(int(a), int(b)) for a, b in zip(e_off[:-1], e_off[1:], strict=True)],
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
 
+
+GEOMETRY_MARGIN = 0.1
+"""Between ply–ply geometry updates, elements up to this share of the contact distance
+beyond it keep their slot (at the 1 mm reference step, 40 µm in ten steps is a closing
+speed of 10 m/s, far above any in forming)."""
 
 DEFAULT_PUNCH_TIME_S = 0.25
 """Punch phase of the reference case (FCIM359, 50 mm): u̇/u = 18.8 /s, peak speed
