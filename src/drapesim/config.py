@@ -125,10 +125,10 @@ class NumericsSection(_Strict):
         "flange damping acts; default: the hole radius plus the hole edge radius")
     mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
     contact_geometry_every: int = Field(
-        default=1, ge=1, le=50, description="steps between the ply–ply contact's "
+        default=10, ge=1, le=50, description="steps between the ply–ply contact's "
         "closest-point updates; in between, the contact points found last carry the "
         "penalty, damping and friction (the forces stay the exact gradient of their "
-        "energy), docs/decisions.md")
+        "energy); 1 updates every step (before 2026-12-16), docs/decisions.md")
     energy_balance_limit_percent: float = Field(
         default=10.0, gt=0.0, le=100.0, description="energy-balance error that stops the "
         "run as unstable (reference runs stay below 2 %)")

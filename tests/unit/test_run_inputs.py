@@ -33,17 +33,19 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
     text, _ = hs.render_run_inputs(cfg, load_material("fcim359"))
     old = "\n".join(line for line in text.splitlines()
                     if not line.startswith(("punch_time_ms", "flange_damping_per_s",
-                                            "fabric_compaction")))
+                                            "fabric_compaction", "contact_geometry_every")))
     path = tmp_path / "config.toml"
     path.write_text(old, encoding="utf-8")
     legacy = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(old)), path)
     assert legacy.process.punch_time_ms == pytest.approx(140.0 * math.sqrt(32.0 / 50.0))
     assert legacy.numerics.flange_damping_per_s == 0.0
     assert legacy.tools.fabric_compaction is False
+    assert legacy.numerics.contact_geometry_every == 1
     # a file that names them keeps its values
     path.write_text(text, encoding="utf-8")
     current = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(text)), path)
     assert current.numerics.flange_damping_per_s == 500.0
     assert current.tools.fabric_compaction is True
+    assert current.numerics.contact_geometry_every == 10
     assert current.process.punch_time_ms == pytest.approx(
         hs.default_punch_time_s(cfg) * 1e3)

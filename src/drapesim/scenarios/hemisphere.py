@@ -616,6 +616,7 @@ LEGACY_DEFAULTS = {
         raw.get("process", {}).get("punch_stroke_mm", 50.0) / 50.0),
     ("numerics", "flange_damping_per_s"): lambda raw: 0.0,
     ("tools", "fabric_compaction"): lambda raw: False,
+    ("numerics", "contact_geometry_every"): lambda raw: 1,
 }
 """What runs used before config.toml named these keys: a resolved config.toml without
 one resumes with this value, not with today's default."""
