@@ -73,12 +73,11 @@ def _power(x, n):
 def _law_at(h, h0, hf, kc, n, v0n):
     """Pressure p(h) [Pa], its slope −p′(h) [Pa/m] and ∫_h^h0 p(u) du [Pa·m] of
     p(u) = kc·((hf/u)ⁿ − v0n), from one power: with r = (hf/h)ⁿ,
-    −p′ = kc·n·r/h and hfⁿ·h^(1−n) = h·r."""
+    −p′ = kc·n·r/h and hfⁿ·h^(1−n) = h·r (at h₀ that is h₀·v0n, since p(h₀) = 0)."""
     r = _power(hf / h, n)
-    r0 = _power(hf / h0, n)
     p = kc * (r - v0n)
     slope = kc * n * r / h
-    integral = kc * ((h * r - h0 * r0) / (n - 1.0) - v0n * (h0 - h))
+    integral = kc * ((h * r - h0 * v0n) / (n - 1.0) - v0n * (h0 - h))
     return p, slope, integral
 
 

@@ -375,8 +375,8 @@ def _beyond_reach(patch, c, sx, sy, sz, reach):
 
 
 @njit(cache=True, inline="always")
-def _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass, offset,
-                 penalty_alpha, damping_ratio, friction_coefficient, dt, friction_force,
+def _slot_forces(s, n, master_elem_nodes, node_x, node_v, node_mass, offset, penalty_alpha,
+                 damping_ratio, friction_coefficient, dt, friction_force,
                  normal_force, slave_force, contact_elems, contact_force, contact_weights,
                  contact_normal, friction_loss, damping_loss, penalty_energy):
     """Forces of slave s (node n) from its slots: each element in a slot pushes with the
@@ -488,6 +488,77 @@ def _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass
     contact_force[s, dom, 2] += fz
 
 
+@njit(cache=True, inline="always")
+def _find_slots(s, n, e, pair, master_elem_nodes, master_neighbours, patch, node_x, side,
+                offset, margin, contact_elems, contact_weights, contact_normal):
+    """The slots of slave s (node n, paired with element e ≥ 0): the walk to the element
+    it lies over, then every element of the ring within offset + margin, with the
+    weights and unit normal of its closest point; pair[s] follows the ring element whose
+    distance is closest to the contact distance."""
+    lim = 1.0 + PROJECTION_TOLERANCE
+    sx = node_x[n, 0]
+    sy = node_x[n, 1]
+    sz = node_x[n, 2]
+    xi, eta, usable = _project(patch, e, sx, sy, sz)
+    # walk to the neighbour across the edge the node has slid over
+    for _ in range(3):
+        if abs(xi) <= lim and abs(eta) <= lim:
+            break
+        if abs(xi) - 1.0 >= abs(eta) - 1.0:
+            nb = master_neighbours[e, 0] if xi > 0.0 else master_neighbours[e, 1]
+        else:
+            nb = master_neighbours[e, 2] if eta > 0.0 else master_neighbours[e, 3]
+        if nb < 0:
+            break
+        e = nb
+        xi, eta, usable = _project(patch, e, sx, sy, sz)
+    pair[s] = e
+    if not usable or abs(xi) > EDGE_REACH or abs(eta) > EDGE_REACH:
+        return
+    nearest = math.inf
+    slot = 0
+    for k in range(RING):
+        c = _ring_element(master_neighbours, e, k)
+        if c < 0 or _beyond_reach(patch, c, sx, sy, sz, offset + margin):
+            continue
+        if k == 0:
+            sxi = xi
+            seta = eta
+        else:
+            sxi, seta, usable = _project(patch, c, sx, sy, sz)
+            if not usable:
+                continue
+        cxi, ceta, w0, w1, w2, w3, cnx, cny, cnz, d = _closest_on_element(
+            patch, node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
+        if d < 0.0 and (abs(cxi) > 1.0 or abs(ceta) > 1.0):
+            # beyond this element's edge and behind its plane: at a ridge that
+            # plane rises above the neighbour; it would see a penetration out of
+            # nothing
+            continue
+        if d < -offset:
+            # more than the contact distance behind the surface: the layer of a
+            # fold on the far side, not a surface the node has pushed into
+            continue
+        # pair with the element whose distance is closest to the contact
+        # distance, the rule of the global pairing, so that a pairing is not
+        # undone here
+        ag = abs(d - offset)
+        if ag < nearest:
+            nearest = ag
+            pair[s] = c
+        if offset - d <= -margin or slot == MAX_ACTIVE:
+            continue
+        contact_elems[s, slot] = c
+        contact_weights[s, slot, 0] = w0
+        contact_weights[s, slot, 1] = w1
+        contact_weights[s, slot, 2] = w2
+        contact_weights[s, slot, 3] = w3
+        contact_normal[s, slot, 0] = cnx
+        contact_normal[s, slot, 1] = cny
+        contact_normal[s, slot, 2] = cnz
+        slot += 1
+
+
 @njit(parallel=True, cache=True)
 def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patch, node_x,
                    node_v, node_mass, side, offset, margin, penalty_alpha, damping_ratio,
@@ -536,83 +607,18 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patc
     State: friction_force [s, 3]. Accumulated: friction_loss, damping_loss [s] (J);
     penalty_energy [s] (J, current)."""
     for s in prange(slave_nodes.shape[0]):
-        e = pair[s]
         for j in range(MAX_ACTIVE):
             contact_elems[s, j] = -1
         n = slave_nodes[s]
-        if e < 0:
-            _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
-                         offset, penalty_alpha, damping_ratio, friction_coefficient, dt,
-                         friction_force, normal_force, slave_force, contact_elems,
-                         contact_force, contact_weights, contact_normal, friction_loss,
-                         damping_loss, penalty_energy)
-            continue
-        lim = 1.0 + PROJECTION_TOLERANCE
-        sx = node_x[n, 0]
-        sy = node_x[n, 1]
-        sz = node_x[n, 2]
-        xi, eta, usable = _project(patch, e, sx, sy, sz)
-        # walk to the neighbour across the edge the node has slid over
-        for _ in range(3):
-            if abs(xi) <= lim and abs(eta) <= lim:
-                break
-            if abs(xi) - 1.0 >= abs(eta) - 1.0:
-                nb = master_neighbours[e, 0] if xi > 0.0 else master_neighbours[e, 1]
-            else:
-                nb = master_neighbours[e, 2] if eta > 0.0 else master_neighbours[e, 3]
-            if nb < 0:
-                break
-            e = nb
-            xi, eta, usable = _project(patch, e, sx, sy, sz)
-        pair[s] = e
-        if usable and abs(xi) <= EDGE_REACH and abs(eta) <= EDGE_REACH:
-            nearest = math.inf
-            slot = 0
-            for k in range(RING):
-                c = _ring_element(master_neighbours, e, k)
-                if c < 0 or _beyond_reach(patch, c, sx, sy, sz, offset + margin):
-                    continue
-                if k == 0:
-                    sxi = xi
-                    seta = eta
-                else:
-                    sxi, seta, usable = _project(patch, c, sx, sy, sz)
-                    if not usable:
-                        continue
-                cxi, ceta, w0, w1, w2, w3, cnx, cny, cnz, d = _closest_on_element(
-                    patch, node_x, master_elem_nodes, c, sx, sy, sz, sxi, seta, side)
-                if d < 0.0 and (abs(cxi) > 1.0 or abs(ceta) > 1.0):
-                    # beyond this element's edge and behind its plane: at a ridge that
-                    # plane rises above the neighbour; it would see a penetration out of
-                    # nothing
-                    continue
-                if d < -offset:
-                    # more than the contact distance behind the surface: the layer of a
-                    # fold on the far side, not a surface the node has pushed into
-                    continue
-                # pair with the element whose distance is closest to the contact
-                # distance, the rule of the global pairing, so that a pairing is not
-                # undone here
-                ag = abs(d - offset)
-                if ag < nearest:
-                    nearest = ag
-                    pair[s] = c
-                if offset - d <= -margin or slot == MAX_ACTIVE:
-                    continue
-                contact_elems[s, slot] = c
-                contact_weights[s, slot, 0] = w0
-                contact_weights[s, slot, 1] = w1
-                contact_weights[s, slot, 2] = w2
-                contact_weights[s, slot, 3] = w3
-                contact_normal[s, slot, 0] = cnx
-                contact_normal[s, slot, 1] = cny
-                contact_normal[s, slot, 2] = cnz
-                slot += 1
-        _slot_forces(s, n, slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
-                     offset, penalty_alpha, damping_ratio, friction_coefficient, dt,
-                     friction_force, normal_force, slave_force, contact_elems,
-                     contact_force, contact_weights, contact_normal, friction_loss,
-                     damping_loss, penalty_energy)
+        if pair[s] >= 0:
+            _find_slots(s, n, pair[s], pair, master_elem_nodes, master_neighbours, patch,
+                        node_x, side, offset, margin, contact_elems, contact_weights,
+                        contact_normal)
+        _slot_forces(s, n, master_elem_nodes, node_x, node_v, node_mass, offset,
+                     penalty_alpha, damping_ratio, friction_coefficient, dt, friction_force,
+                     normal_force, slave_force, contact_elems, contact_force,
+                     contact_weights, contact_normal, friction_loss, damping_loss,
+                     penalty_energy)
 
 
 @njit(parallel=True, cache=True)
@@ -625,8 +631,8 @@ def plyply_contact_frozen(slave_nodes, master_elem_nodes, node_x, node_v, node_m
     (same arguments and outputs; no search, no closest-point iteration): on the steps
     between two geometry updates."""
     for s in prange(slave_nodes.shape[0]):
-        _slot_forces(s, slave_nodes[s], slave_nodes, master_elem_nodes, node_x, node_v,
-                     node_mass, offset, penalty_alpha, damping_ratio, friction_coefficient,
+        _slot_forces(s, slave_nodes[s], master_elem_nodes, node_x, node_v, node_mass,
+                     offset, penalty_alpha, damping_ratio, friction_coefficient,
                      dt, friction_force, normal_force, slave_force, contact_elems,
                      contact_force, contact_weights, contact_normal, friction_loss,
                      damping_loss, penalty_energy)

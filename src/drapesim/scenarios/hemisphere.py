@@ -107,6 +107,8 @@ class _ContactEnergies:
     penalty_energy: np.ndarray
     friction_loss: np.ndarray
     damping_loss: np.ndarray
+    OPTIONAL_STATE: tuple[str, ...] = ()
+    """Arrays of STATE that checkpoints of older versions lack (restored if present)."""
 
     def held_J(self) -> float:
         """Elastic penalty/stick energy now plus friction and damping losses so far."""
@@ -389,9 +391,8 @@ class FormingStage:
                 continue
             setattr(self, n, float(scalars[n]))
         for name, contact in self._contacts():
-            optional = getattr(contact, "OPTIONAL_STATE", ())
             for a in contact.STATE:
-                if a in optional and f"{name}.{a}" not in arrays:
+                if a in contact.OPTIONAL_STATE and f"{name}.{a}" not in arrays:
                     continue
                 copy_into(getattr(contact, a), arrays[f"{name}.{a}"], f"{name}.{a}")
             if isinstance(contact, PlyPlyContact):
@@ -510,6 +511,8 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 friction=config.process.friction_fabric_fabric, element_size_m=h,
                 node_count=n, side=side, contact_distance_m=t,
                 geometry_every=num.contact_geometry_every,
+                # updated every step, no slot is needed for a contact not yet begun: a
+                # margin would only let such elements take the MAX_ACTIVE slots
                 geometry_margin_m=(GEOMETRY_MARGIN * t if num.contact_geometry_every > 1
                                    else 0.0)))
     return FormingSetup(config, fabric, model, stage, motion,
