@@ -52,7 +52,8 @@ def _apply_tools(solver, setup, t: float, args: tuple) -> None:
 
 
 def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None,
-            geometry_every: int | None = None) -> dict:
+            geometry_every: int | None = None,
+            yarn_modulus_factor: float | None = None) -> dict:
     if checkpoint_dir is None:
         config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
         fabric = load_material("fcim359")
@@ -61,6 +62,8 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         fabric = load_material(checkpoint_dir / "material.toml")
     if geometry_every is not None:
         config = with_overrides(config, **{"numerics.contact_geometry_every": geometry_every})
+    if yarn_modulus_factor is not None:
+        config = with_overrides(config, **{"numerics.yarn_modulus_factor": yarn_modulus_factor})
     setup = hemisphere.build(config, fabric)
     model, stage = setup.model, setup.stage
     solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
@@ -84,7 +87,9 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         _timed(parts, "ply-ply", stage.apply_plyply, solver)
         stage._reaction_N = -float(np.sum(stage.upper.force_z))
         _timed(parts, "update", solver.advance)
-        stage.after_advance(solver)
+        # the blank holder's update and, with yarn stiffness scaling, the implicit
+        # normal contact
+        _timed(parts, "after update", stage.after_advance, solver)
     start = time.perf_counter()
     for _ in range(steps):
         solver.step()
@@ -107,19 +112,22 @@ def main() -> None:
                         help="a forming run's folder: time the step at its checkpoint")
     parser.add_argument("--contact-geometry-every", type=int, default=None,
                         help="numerics.contact_geometry_every (default: the config's)")
+    parser.add_argument("--yarn-modulus-factor", type=float, default=None,
+                        help="numerics.yarn_modulus_factor (default: the config's)")
     args = parser.parse_args()
     print(machine_line(), f"numba threads {numba.get_num_threads()}")
-    print("| element | punch | elements | membrane | tools | ply–ply | update | whole step "
-          "| run steps | predicted run | peak memory |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| element | punch | elements | membrane | tools | ply–ply | update | after update "
+          "| whole step | run steps | predicted run | peak memory |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     runs = ([(None, args.checkpoint)] if args.checkpoint is not None
             else [(float(x), None) for x in args.sizes.split(",")])
     for size, checkpoint_dir in runs:
-        r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every)
+        r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every,
+                    args.yarn_modulus_factor)
         ns = r["ns"]
         print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
               f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "
-              f"| {ns['ply-ply']:.0f} | {ns['update']:.0f} "
+              f"| {ns['ply-ply']:.0f} | {ns['update']:.0f} | {ns['after update']:.0f} "
               f"| {r['step_ns_per_element_cycle']:.0f} | {r['run_steps']:,} "
               f"| {r['predicted_run_s']:.0f} s | {r['peak_memory_mib']:.0f} MiB |",
               flush=True)

@@ -112,6 +112,12 @@ class NumericsSection(_Strict):
     bulk_viscosity: float = Field(default=0.06, ge=0.0, lt=1.0)
     contact_penalty: float = Field(default=0.1, gt=0.0, le=0.25,
                                    description="α in k = α·m/Δt²")
+    plyply_contact_penalty: float | None = Field(
+        default=None, gt=0.0, le=0.25, description="α of the ply–ply penalty "
+        "(default: contact_penalty)")
+    contact_stick_penalty: float | None = Field(
+        default=None, gt=0.0, le=0.25, description="α of the friction's stick springs, "
+        "k = α·m/Δt² (default: that of the penalty they belong to)")
     contact_damping: float = Field(default=0.2, ge=0.0, le=1.0)
     flange_damping_per_s: float = Field(
         default=0.0, ge=0.0, description="in-plane mass-proportional damping rate c [1/s] "
@@ -124,6 +130,12 @@ class NumericsSection(_Strict):
         default=None, gt=0.0, description="radius from the press axis beyond which the "
         "flange damping acts; default: the hole radius plus the hole edge radius")
     mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
+    yarn_modulus_factor: float = Field(
+        default=1.0, gt=0.0, le=1.0, description="yarn stiffness scaling: the yarns' "
+        "tensile stiffness E·t is taken this many times, so that the stable step, set "
+        "by the tension wave, grows by 1/√factor; the compressive stiffness κ·E·t and "
+        "the hourglass stiffness stay the material's (at least the compression ratio κ; "
+        "1 is the plain explicit reference), docs/decisions.md")
     contact_geometry_every: int = Field(
         default=10, ge=1, le=50, description="steps between the ply–ply contact's "
         "closest-point updates; in between, the contact points found last carry the "

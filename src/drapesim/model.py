@@ -148,6 +148,14 @@ class Model:
     ply_count: int = 1
     hourglass_out_of_plane: float = 0.0
     """β: share of the hourglass stiffness kept for the out-of-plane hourglass."""
+    reference_time_step_s: float = 0.0
+    """The step of the plain explicit scheme (f = 1, the same masses) [s]: the contact
+    penalties k = α·m/Δt² are taken at it, so that they do not soften when the yarn
+    stiffness scaling lengthens the step (0: time_step_s)."""
+    yarn_modulus_factor: float = 1.0
+    """f: the yarns' tensile stiffness E·t is taken f times (yarn stiffness scaling, a
+    longer stable step by 1/√f); their compressive stiffness κ·E·t and the hourglass
+    stiffness stay those of the material (docs/decisions.md)."""
 
     @property
     def node_count(self) -> int:
@@ -164,7 +172,10 @@ class Model:
     def law_args(self):
         """Scalars and arrays of the material that the membrane kernel takes."""
         f = self.fabric
-        return (f.tension_stiffness_N_per_m, f.compression_ratio, *f.shear.kernel_args())
+        scale = self.yarn_modulus_factor
+        # the compressive stiffness κ·E·t is the material's whatever the scaling
+        return (scale * f.tension_stiffness_N_per_m, f.compression_ratio / scale,
+                *f.shear.kernel_args())
 
 
 def element_critical_steps(geom: ElementGeometry, yarn_weight: np.ndarray,
@@ -189,7 +200,8 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
                 safety: float = DEFAULT_SAFETY,
                 bulk_viscosity: float = DEFAULT_BULK_VISCOSITY,
                 hourglass_out_of_plane: float = 0.0,
-                target_time_step_s: float | None = None) -> Model:
+                target_time_step_s: float | None = None,
+                yarn_modulus_factor: float = 1.0) -> Model:
     """Assemble plies into one Model.
 
     Parameters
@@ -201,6 +213,11 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     target_time_step_s
         Mass scaling: elements whose stable step is smaller get a heavier density so
         that the run can use this step. None: no mass scaling.
+    yarn_modulus_factor
+        Yarn stiffness scaling: the tensile stiffness E·t taken this many times (in
+        [κ, 1], κ the material's compression ratio), the compressive stiffness κ·E·t
+        and the hourglass stiffness unchanged. The stable step, set by the tension
+        wave, grows by 1/√f. 1: the material as it is (the plain explicit reference).
     """
     if not 0.0 < safety <= 10.0:
         # above 1 the step exceeds the stability estimate: allowed (to study or
@@ -219,8 +236,16 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     elem_ply = np.concatenate([np.full(m.element_count, k, dtype=np.int64)
                                for k, m in enumerate(meshes)])
     geom = element_geometry(node_X, elem_nodes, elem_G)
-    kt = fabric.tension_stiffness_N_per_m
-    hg_k = hourglass_coefficient * kt * geom.elem_area0 * geom.elem_grad_sq
+    kappa = fabric.compression_ratio
+    if not (kappa <= yarn_modulus_factor <= 1.0 and yarn_modulus_factor > 0.0):
+        raise InputError(f"the yarn modulus factor must lie in [{kappa:g}, 1] (the "
+                         "material's compression ratio up to 1: the tensile stiffness "
+                         f"may not fall below the compressive one; got {yarn_modulus_factor:g})",
+                         field="numerics.yarn_modulus_factor")
+    # the hourglass stiffness is the material's: scaling E·t must not soften it
+    hg_k = (hourglass_coefficient * fabric.tension_stiffness_N_per_m * geom.elem_area0
+            * geom.elem_grad_sq)
+    kt = yarn_modulus_factor * fabric.tension_stiffness_N_per_m
     rho = fabric.areal_density_kg_per_m2
     # damping of the highest mode by b1 shortens its stability limit by √(1+b1²) − b1
     damping_factor = np.sqrt(1.0 + bulk_viscosity**2) - bulk_viscosity
@@ -249,6 +274,15 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     time_step = float(safety * crit.min())
     if target_time_step_s is not None:
         time_step = min(time_step, target_time_step_s)
+    reference_step = time_step
+    if yarn_modulus_factor != 1.0:
+        # the same model (masses included) with the material's E·t
+        crit_true = damping_factor * np.sqrt(scale) * element_critical_steps(
+            geom, yarn_w, hg_k, fabric.tension_stiffness_N_per_m,
+            np.full(len(elem_nodes), rho))
+        reference_step = float(safety * crit_true.min())
+        if target_time_step_s is not None:
+            reference_step = min(reference_step, target_time_step_s)
     return Model(
         fabric=fabric, node_X=node_X, node_mass=node_mass, node_free=node_free,
         node_corner_ptr=ptr, node_corner_index=idx, elem_nodes=elem_nodes, elem_G=elem_G,
@@ -261,5 +295,6 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         elem_density_scale=scale, elem_critical_step_s=crit, time_step_s=time_step,
         safety=safety, hourglass_coefficient=hourglass_coefficient,
         physical_mass_kg=physical, added_mass_kg=float(np.sum(elem_mass)) - physical,
-        ply_count=len(meshes),
+        ply_count=len(meshes), yarn_modulus_factor=float(yarn_modulus_factor),
+        reference_time_step_s=reference_step,
     )

@@ -44,10 +44,10 @@ def _contact(x, v, mu, friction_force=None, alpha=0.1, damping=0.0, offset=0.2e-
     if compaction is not None:
         compaction_cap_thicknesses(np.full(n, area), np.full(n, MASS), alpha, DT, law, cap)
     rigid_contact(d, nrm, np.asarray(v, float), np.full(n, MASS), np.full(n, area), cap,
-                  np.ones(n, np.uint8), offset, law, alpha, damping, mu, 0.0, DT,
+                  np.ones(n, np.uint8), offset, law, alpha, alpha, damping, mu, 0.0, DT, DT,
                   arrays["ff"], arrays["fn"],
                   arrays["ext"], arrays["fz"], arrays["work"], arrays["loss"],
-                  arrays["damp"], arrays["pen"])
+                  arrays["damp"], arrays["pen"], np.zeros(n), np.zeros(n))
     return arrays
 
 
@@ -117,7 +117,7 @@ def _pair(x, side=1.0, mu=0.0, v=None, margin=0.0):
     out = _slot_state()
     plyply_contact(np.array([4]), out["pair"], elem, nb, _patches(x, elem),
                    np.asarray(x, float), np.zeros((n, 3)) if v is None else v,
-                   np.full(n, MASS), side, 0.4e-3, margin, 0.1, 0.0, mu, DT, out["ff"],
+                   np.full(n, MASS), side, 0.4e-3, margin, 0.1, 0.1, 0.0, mu, DT, DT, out["ff"],
                    out["fn"], out["sf"], out["ce"], out["cf"], out["cw"], out["cn"],
                    out["loss"], out["damp"], out["pen"])
     return out["pen"][0], _nodal_forces(elem, out, n), out
@@ -146,7 +146,7 @@ def _frozen(elem, state, x):
     n = len(x)
     out = {k: v.copy() for k, v in state.items()}
     plyply_contact_frozen(np.array([4]), elem, np.asarray(x, float), np.zeros((n, 3)),
-                          np.full(n, MASS), 0.4e-3, 0.1, 0.0, 0.0, DT, out["ff"],
+                          np.full(n, MASS), 0.4e-3, 0.1, 0.1, 0.0, 0.0, DT, DT, out["ff"],
                           out["fn"], out["sf"], out["ce"], out["cf"], out["cw"], out["cn"],
                           out["loss"], out["damp"], out["pen"])
     return out["pen"][0], _nodal_forces(elem, out, n)
@@ -278,7 +278,7 @@ def _grid_pair(x, slave_index, side=1.0, cells=2, start=0):
     out["pair"][0] = start
     plyply_contact(np.array([slave_index]), out["pair"], elem, nb, _patches(x, elem),
                    np.asarray(x, float), np.zeros((n, 3)), np.full(n, MASS), side, 0.4e-3,
-                   0.0, 0.1, 0.0, 0.0, DT, out["ff"], out["fn"], out["sf"], out["ce"],
+                   0.0, 0.1, 0.1, 0.0, 0.0, DT, DT, out["ff"], out["fn"], out["sf"], out["ce"],
                    out["cf"], out["cw"], out["cn"], out["loss"], out["damp"], out["pen"])
     f = np.zeros((n, 3))
     scatter_plyply(np.array([slave_index]), elem, 0, int(elem.max()) + 1, out["sf"],

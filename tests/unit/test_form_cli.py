@@ -118,3 +118,14 @@ def test_form_refuses_a_punch_that_does_not_fit(tmp_path):
     assert result.exit_code == 2
     assert "does not fit" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_form_refuses_a_yarn_modulus_factor_below_the_compression_ratio(tmp_path):
+    # f·E·t below κ·E·t would make the yarns stiffer in compression than in tension
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[numerics]\nyarn_modulus_factor = 0.0005\n")
+    result = CliRunner().invoke(app, ["form", str(cfg), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert "numerics.yarn_modulus_factor" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()

@@ -155,3 +155,37 @@ def test_ncf_shows_the_stitch_asymmetry(woven_run):
     assert abs(shear[inside].min()) > 1.3 * shear[inside].max()
     w = woven_shear[inside]
     assert abs(abs(w.min()) - w.max()) < 1.0
+
+
+def _two_ply_shear(yarn_modulus_factor, stroke_mm=20.0):
+    cfg = FormConfig.model_validate({
+        "mesh": {"element_size_mm": 20.0}, "blank": {"plies": 2},
+        "process": {"punch_stroke_mm": stroke_mm, "frames_mm": [stroke_mm],
+                    "punch_time_ms": 60.0},
+        "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
+    su = hs.build(cfg, load_material("fcim359"))
+    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
+                            output_every=500, stages=[su.stage])
+    stats = solver.run(progress=False)
+    solver.evaluate_fields()
+    return (np.degrees(solver.fields.shear_rad), su.stage.punch_force_N(), solver.dt, stats,
+            su.model.reference_time_step_s)
+
+
+def test_yarn_stiffness_scaling_keeps_the_forming_answer():
+    # a tenth of the tensile stiffness, the contact implicit at the plain step's penalty:
+    # the step 1/√0.1 times longer, the shear field and the punch force those of the
+    # plain explicit scheme (the reference case at 10 mm: 0.46°, 1.8 %, docs/decisions.md)
+    plain, force, dt, _, _ = _two_ply_shear(1.0)
+    scaled, force_s, dt_s, stats, ref_dt = _two_ply_shear(0.1)
+    # (a little less than 1/√0.1: the hourglass stiffness is not scaled)
+    assert 3.0 < dt_s / dt <= 1.0 / np.sqrt(0.1)
+    assert ref_dt == pytest.approx(dt, rel=1e-12)
+    assert np.abs(plain).max() > 10.0, "the plies shear"
+    assert np.abs(scaled - plain).max() < 1.0
+    assert force_s == pytest.approx(force, rel=0.05)
+    # the implicit step's own dissipation is not booked (docs/decisions.md): in this
+    # fast punch (60 ms) it shows as up to 1.8 % of balance error mid-run (the plain
+    # scheme: 0.03 %), 0.5 % at the end; the 250 ms reference case at 10 mm: 0.06 %
+    balance = [e.balance_error_percent for e in stats.energies]
+    assert max(balance[20:]) < 2.5 and balance[-1] < 1.0

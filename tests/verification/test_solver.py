@@ -140,3 +140,28 @@ def test_time_loop_allocates_no_arrays():
     tracemalloc.stop()
     # one node array of this model is 5 k nodes × 3 × 8 B = 120 kB: none may appear
     assert peak - base < 16 * 1024
+
+
+def test_yarn_stiffness_scaling_keeps_compression_and_hourglass_and_lengthens_the_step():
+    """numerics.yarn_modulus_factor f: E·t taken f times, κ·E·t and the hourglass
+    stiffness the material's, the bar-limit step 1/√f times longer."""
+    from drapesim.errors import InputError
+    from drapesim.kernels.laws import yarn_tension
+
+    fabric = load_material("fcim359")
+    mesh = square_ply_mesh(0.01, 0.001)
+    plain = build_model([mesh], fabric, hourglass_coefficient=0.0, bulk_viscosity=0.0)
+    scaled = build_model([mesh], fabric, hourglass_coefficient=0.0, bulk_viscosity=0.0,
+                         yarn_modulus_factor=0.01)
+    assert scaled.time_step_s == pytest.approx(10.0 * plain.time_step_s, rel=1e-12)
+    kt, kappa = plain.law_args()[:2]
+    kt_s, kappa_s = scaled.law_args()[:2]
+    assert kt_s == pytest.approx(0.01 * kt, rel=1e-15)
+    assert yarn_tension(-0.02, kt_s, kappa_s) == pytest.approx(yarn_tension(-0.02, kt, kappa),
+                                                             rel=1e-12)
+    assert yarn_tension(1e-4, kt_s, kappa_s) == pytest.approx(0.01 * yarn_tension(1e-4, kt,
+                                                                                kappa))
+    with_hg = [build_model([mesh], fabric, yarn_modulus_factor=f) for f in (1.0, 0.01)]
+    np.testing.assert_array_equal(with_hg[0].elem_hg_stiffness, with_hg[1].elem_hg_stiffness)
+    with pytest.raises(InputError, match="yarn modulus factor"):
+        build_model([mesh], fabric, yarn_modulus_factor=0.5 * fabric.compression_ratio)

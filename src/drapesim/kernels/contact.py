@@ -32,6 +32,8 @@ import math
 
 from numba import njit, prange
 
+from drapesim.kernels.integrate import kick_node
+
 COMPACTION_FREE_THICKNESS = 0
 COMPACTION_FIBRE_THICKNESS = 1
 COMPACTION_PRESSURE_SCALE = 2
@@ -149,11 +151,57 @@ def coulomb_return_mapping(ox, oy, oz, nx, ny, nz, vx, vy, vz, k, dt, mu, fn):
 
 
 @njit(parallel=True, cache=True)
+def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_mass, node_free,
+                               tool_velocity_z, dt, node_x, node_v, node_tool_force_z,
+                               node_tool_work, node_ext_work):
+    """The normal contact of one rigid tool made linearly implicit, after the explicit
+    update (x, v at n+1, n+½ from rigid_contact's forces at n).
+
+    The normal force is taken at the end of the step, linearised:
+    f(x + Δt·v) ≈ f(x) − k·Δt·(v − v_tool)·n̂, with k = node_normal_stiffness. Solved
+    for the node, (m + kΔt²)·u = m·u*, u the normal velocity relative to the tool and
+    u* that of the explicit update: u = u*/(1 + kΔt²/m). The added force −kΔt·u·n̂ is a
+    damper integrated implicitly, so the penalty stays stable at any kΔt²/m (the
+    explicit contact needs kΔt²/m ≪ 4) and its static force, hence the penetration,
+    is that of k. It may not pull the node onto the tool (the total normal force stays
+    ≥ 0). The added force turns the normal force of the step's start into that of its
+    end, so it books no loss: the contact's stored energy accounts for its work to
+    first order, and what linearised backward Euler dissipates besides (second order
+    in Δt·u) is the scheme's error, which the energy balance shows. Booked: its work on
+    the tool in node_tool_work and on the node in node_ext_work (J, with the mean of the
+    old and new velocities, as the update books the explicit forces); its z-component is
+    added to node_tool_force_z (N). normal [n, 3], node_push [n] (N) and
+    node_normal_stiffness [n] (N/m) from rigid_contact; node_x, node_v [n, 3] updated.
+    """
+    for i in prange(normal.shape[0]):
+        k = node_normal_stiffness[i]
+        if k <= 0.0 or node_free[i] == 0:
+            continue
+        nx = normal[i, 0]
+        ny = normal[i, 1]
+        nz = normal[i, 2]
+        m = node_mass[i]
+        u = node_v[i, 0] * nx + node_v[i, 1] * ny + (node_v[i, 2] - tool_velocity_z) * nz
+        a = k * dt * dt / m
+        du = -a / (1.0 + a) * u
+        f = m * du / dt
+        if node_push[i] + f < 0.0:  # no pull onto the tool
+            f = -node_push[i]
+            du = f * dt / m
+        kick_node(node_x, node_v, i, du * nx, du * ny, du * nz, dt)
+        mean_u = u + 0.5 * du
+        node_tool_work[i] += f * nz * tool_velocity_z * dt
+        node_ext_work[i] += f * (mean_u + tool_velocity_z * nz) * dt
+        node_tool_force_z[i] += f * nz
+
+
+@njit(parallel=True, cache=True)
 def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thickness,
-                  node_free, offset, compaction, penalty_alpha,
-                  damping_ratio, friction_coefficient, tool_velocity_z, dt,
+                  node_free, offset, compaction, penalty_alpha, stick_alpha,
+                  damping_ratio, friction_coefficient, tool_velocity_z, dt, penalty_dt,
                   node_friction_force, node_normal_force, node_ext_force, node_tool_force_z,
-                  node_tool_work, node_friction_loss, node_damping_loss, node_penalty_energy):
+                  node_tool_work, node_friction_loss, node_damping_loss, node_penalty_energy,
+                  node_normal_stiffness, node_push):
     """Add the contact forces of one tool to ``node_ext_force`` [n, 3] (N).
 
     distance [n] (m), normal [n, 3]: from the tool's distance kernel. node_v [n, 3]:
@@ -165,8 +213,13 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
     step). Outputs per node: node_normal_force [n] (N, for pressure maps),
     node_tool_force_z [n] (N, z-component of the force this tool puts on the node, for
     the tool's reaction), node_penalty_energy [n] (J, elastic energy of penalty and stick springs
-    at this step); node_tool_work, node_friction_loss, node_damping_loss [n] (J) are
-    accumulated.
+    at this step), node_normal_stiffness [n] (N/m, the normal tangent stiffness in use, 0
+    out of contact) and node_push [n] (N, the normal force with its damping, ≥ 0), both
+    for implicit_normal_correction; node_tool_work, node_friction_loss,
+    node_damping_loss [n] (J) are accumulated. The penalty and the compaction cap are
+    k = penalty_alpha·m/penalty_dt² (penalty_dt = dt: the plain explicit contact; a
+    longer dt than penalty_dt needs implicit_normal_correction after the update to stay
+    stable), the stick springs stick_alpha·m/dt².
     """
     compliant = compaction[COMPACTION_FREE_THICKNESS] > 0.0
     reach = 0.5 * compaction[COMPACTION_FREE_THICKNESS] if compliant else offset
@@ -179,9 +232,12 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
             node_normal_force[i] = 0.0
             node_tool_force_z[i] = 0.0
             node_penalty_energy[i] = 0.0
+            node_normal_stiffness[i] = 0.0
+            node_push[i] = 0.0
             continue
         m = node_mass[i]
-        k = penalty_alpha * m / (dt * dt)
+        k = penalty_alpha * m / (penalty_dt * penalty_dt)
+        k_stick = stick_alpha * m / (dt * dt)
         nx = normal[i, 0]
         ny = normal[i, 1]
         nz = normal[i, 2]
@@ -202,13 +258,15 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
             fd = -fn
         fx, fy, fz, ft, loss = coulomb_return_mapping(
             node_friction_force[i, 0], node_friction_force[i, 1], node_friction_force[i, 2],
-            nx, ny, nz, rvx, rvy, rvz, k, dt, friction_coefficient, fn)
+            nx, ny, nz, rvx, rvy, rvz, k_stick, dt, friction_coefficient, fn)
         node_friction_loss[i] += loss
         node_friction_force[i, 0] = fx
         node_friction_force[i, 1] = fy
         node_friction_force[i, 2] = fz
         node_normal_force[i] = fn
-        node_penalty_energy[i] = e_normal + 0.5 * ft * ft / k
+        node_normal_stiffness[i] = k_normal
+        node_push[i] = fn + fd
+        node_penalty_energy[i] = e_normal + 0.5 * ft * ft / k_stick
         fnx = (fn + fd) * nx
         fny = (fn + fd) * ny
         fnz = (fn + fd) * nz

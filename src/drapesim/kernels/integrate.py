@@ -50,6 +50,18 @@ def gather_and_advance(corner_force, node_corner_ptr, node_corner_index, node_ex
             node_x[n, 2] += dt * vz
 
 
+@njit(cache=True, inline="always")
+def kick_node(node_x, node_v, i, dvx, dvy, dvz, dt):
+    """A velocity change Δv [m/s] of node i within the step: v ← v + Δv, x ← x + Δt·Δv
+    (the position follows the new half-step velocity)."""
+    node_v[i, 0] += dvx
+    node_v[i, 1] += dvy
+    node_v[i, 2] += dvz
+    node_x[i, 0] += dt * dvx
+    node_x[i, 1] += dt * dvy
+    node_x[i, 2] += dt * dvz
+
+
 @njit(cache=True)
 def advance_affine(nodes, reference, centre, affine, node_force, node_x, node_v, dt):
     """Move prescribed nodes to x = c + A·(X − c) at the end of the step.

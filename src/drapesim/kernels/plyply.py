@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from drapesim.kernels.contact import coulomb_return_mapping
+from drapesim.kernels.integrate import kick_node
 
 _HASH_A = 73856093
 _HASH_B = 19349663
@@ -376,7 +377,7 @@ def _beyond_reach(patch, c, sx, sy, sz, reach):
 
 @njit(cache=True, inline="always")
 def _slot_forces(s, n, master_elem_nodes, node_x, node_v, node_mass, offset, penalty_alpha,
-                 damping_ratio, friction_coefficient, dt, friction_force,
+                 stick_alpha, damping_ratio, friction_coefficient, dt, penalty_dt, friction_force,
                  normal_force, slave_force, contact_elems, contact_force, contact_weights,
                  contact_normal, friction_loss, damping_loss, penalty_energy):
     """Forces of slave s (node n) from its slots: each element in a slot pushes with the
@@ -390,7 +391,8 @@ def _slot_forces(s, n, master_elem_nodes, node_x, node_v, node_mass, offset, pen
     # faces a node of equal mass): a stiffness that changed as the node slid would
     # not be conservative
     m = 0.5 * node_mass[n]
-    kp = penalty_alpha * m / (dt * dt)
+    kp = penalty_alpha * m / (penalty_dt * penalty_dt)
+    k_stick = stick_alpha * m / (dt * dt)
     cdamp = 2.0 * damping_ratio * math.sqrt(kp * m)
     sx = node_x[n, 0]
     sy = node_x[n, 1]
@@ -474,12 +476,12 @@ def _slot_forces(s, n, master_elem_nodes, node_x, node_v, node_mass, offset, pen
     fx, fy, fz, ft, loss = coulomb_return_mapping(
         friction_force[s, 0], friction_force[s, 1], friction_force[s, 2],
         contact_normal[s, dom, 0], contact_normal[s, dom, 1], contact_normal[s, dom, 2],
-        vx, vy, vz, kp, dt, friction_coefficient, fn_sum)
+        vx, vy, vz, k_stick, dt, friction_coefficient, fn_sum)
     friction_loss[s] += loss
     friction_force[s, 0] = fx
     friction_force[s, 1] = fy
     friction_force[s, 2] = fz
-    penalty_energy[s] = energy + 0.5 * ft * ft / kp
+    penalty_energy[s] = energy + 0.5 * ft * ft / k_stick
     slave_force[s, 0] += fx
     slave_force[s, 1] += fy
     slave_force[s, 2] += fz
@@ -561,8 +563,9 @@ def _find_slots(s, n, e, pair, master_elem_nodes, master_neighbours, patch, node
 
 @njit(parallel=True, cache=True)
 def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patch, node_x,
-                   node_v, node_mass, side, offset, margin, penalty_alpha, damping_ratio,
-                   friction_coefficient, dt,
+                   node_v, node_mass, side, offset, margin, penalty_alpha, stick_alpha,
+                   damping_ratio,
+                   friction_coefficient, dt, penalty_dt,
                    friction_force, normal_force, slave_force, contact_elems, contact_force,
                    contact_weights, contact_normal,
                    friction_loss, damping_loss, penalty_energy):
@@ -615,7 +618,8 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patc
                         node_x, side, offset, margin, contact_elems, contact_weights,
                         contact_normal)
         _slot_forces(s, n, master_elem_nodes, node_x, node_v, node_mass, offset,
-                     penalty_alpha, damping_ratio, friction_coefficient, dt, friction_force,
+                     penalty_alpha, stick_alpha, damping_ratio, friction_coefficient, dt,
+                     penalty_dt, friction_force,
                      normal_force, slave_force, contact_elems, contact_force,
                      contact_weights, contact_normal, friction_loss, damping_loss,
                      penalty_energy)
@@ -623,7 +627,8 @@ def plyply_contact(slave_nodes, pair, master_elem_nodes, master_neighbours, patc
 
 @njit(parallel=True, cache=True)
 def plyply_contact_frozen(slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
-                          offset, penalty_alpha, damping_ratio, friction_coefficient, dt,
+                          offset, penalty_alpha, stick_alpha, damping_ratio,
+                          friction_coefficient, dt, penalty_dt,
                           friction_force, normal_force, slave_force, contact_elems,
                           contact_force, contact_weights, contact_normal, friction_loss,
                           damping_loss, penalty_energy):
@@ -632,8 +637,8 @@ def plyply_contact_frozen(slave_nodes, master_elem_nodes, node_x, node_v, node_m
     between two geometry updates."""
     for s in prange(slave_nodes.shape[0]):
         _slot_forces(s, slave_nodes[s], master_elem_nodes, node_x, node_v, node_mass,
-                     offset, penalty_alpha, damping_ratio, friction_coefficient,
-                     dt, friction_force, normal_force, slave_force, contact_elems,
+                     offset, penalty_alpha, stick_alpha, damping_ratio, friction_coefficient,
+                     dt, penalty_dt, friction_force, normal_force, slave_force, contact_elems,
                      contact_force, contact_weights, contact_normal, friction_loss,
                      damping_loss, penalty_energy)
 
@@ -675,3 +680,118 @@ def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_h
                     node_ext_force[m, 0] -= w * contact_force[s, j, 0]
                     node_ext_force[m, 1] -= w * contact_force[s, j, 1]
                     node_ext_force[m, 2] -= w * contact_force[s, j, 2]
+
+
+@njit(parallel=True, cache=True)
+def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_v, node_mass, penalty_alpha,
+                             dt, penalty_dt, contact_elems, contact_force, contact_weights,
+                             contact_normal, slave_impulse, slot_impulse):
+    """The ply–ply penalty made linearly implicit in the normal direction, after the
+    explicit update (velocities at n+½ from plyply_contact's forces at n): per slot j
+    of slave s, the impulse [N·s] that takes the normal relative velocity
+    u_j = n̂_j·(v_s − Σ_a w_a·v_a) to u_j·(1 − a_j/(1 + A)), a_j = k·Δt²/m_j with m_j
+    the slot's reduced mass (1/m_j = 1/m_s + Σ_a w_a²/m_a) and A = Σ_j a_j over the
+    slave's slots in contact. For one slot that is the force at the end of the step,
+    f(x + Δt·v) ≈ f(x) − kΔt·u, solved exactly (stable at any kΔt²/m); the slots around
+    a mesh node, which share the contact point, share the stiffness A. The impulse may
+    not pull the plies together (the slot's normal force with it stays ≥ 0).
+
+    The impulse turns the spring force of the step's start into that of its end, so
+    it books no loss: the penalty energy ½·k·p² accounts for its work to first order,
+    and what linearised backward Euler dissipates besides (second order in Δt·u) is
+    the scheme's error, which the energy balance shows.
+
+    Outputs: slot_impulse [s, MAX_ACTIVE, 3] (on the slave from slot j; the master
+    nodes take −w_a of it) and slave_impulse [s, 3] (their sum), for scatter_plyply
+    and apply_impulses. Slot arrays as plyply_contact left them at this step."""
+    for s in prange(slave_nodes.shape[0]):
+        n = slave_nodes[s]
+        slave_impulse[s, 0] = 0.0
+        slave_impulse[s, 1] = 0.0
+        slave_impulse[s, 2] = 0.0
+        m_s = node_mass[n]
+        kp = penalty_alpha * 0.5 * m_s / (penalty_dt * penalty_dt)
+        total = 0.0
+        for j in range(MAX_ACTIVE):
+            slot_impulse[s, j, 0] = 0.0
+            slot_impulse[s, j, 1] = 0.0
+            slot_impulse[s, j, 2] = 0.0
+            c = contact_elems[s, j]
+            if c < 0 or _slot_push(contact_force, contact_normal, s, j) <= 0.0:
+                continue
+            total += kp * dt * dt * _slot_inverse_mass(master_elem_nodes, contact_weights,
+                                                       node_mass, m_s, s, j, c)
+        if total == 0.0:
+            continue
+        for j in range(MAX_ACTIVE):
+            c = contact_elems[s, j]
+            if c < 0:
+                continue
+            push = _slot_push(contact_force, contact_normal, s, j)
+            if push <= 0.0:
+                continue
+            u = _slot_velocity(master_elem_nodes, contact_weights, contact_normal, node_v, n,
+                               s, j, c)
+            # Δu_j = −a_j/(1 + A)·u on the slot's reduced mass m_j = k·Δt²/a_j
+            impulse = -kp * dt * dt / (1.0 + total) * u
+            if push * dt + impulse < 0.0:  # no pull between the plies
+                impulse = -push * dt
+            slot_impulse[s, j, 0] = impulse * contact_normal[s, j, 0]
+            slot_impulse[s, j, 1] = impulse * contact_normal[s, j, 1]
+            slot_impulse[s, j, 2] = impulse * contact_normal[s, j, 2]
+            slave_impulse[s, 0] += slot_impulse[s, j, 0]
+            slave_impulse[s, 1] += slot_impulse[s, j, 1]
+            slave_impulse[s, 2] += slot_impulse[s, j, 2]
+
+
+@njit(cache=True, inline="always")
+def _slot_push(contact_force, contact_normal, s, j):
+    """Normal force of slot j on slave s [N] (friction is tangential)."""
+    return (contact_force[s, j, 0] * contact_normal[s, j, 0]
+            + contact_force[s, j, 1] * contact_normal[s, j, 1]
+            + contact_force[s, j, 2] * contact_normal[s, j, 2])
+
+
+@njit(cache=True, inline="always")
+def _slot_inverse_mass(master_elem_nodes, contact_weights, node_mass, m_s, s, j, c):
+    """1/m_j = 1/m_s + Σ_a w_a²/m_a of slot j [1/kg]."""
+    inv = 1.0 / m_s
+    for a in range(4):
+        w = contact_weights[s, j, a]
+        inv += w * w / node_mass[master_elem_nodes[c, a]]
+    return inv
+
+
+@njit(cache=True, inline="always")
+def _slot_velocity(master_elem_nodes, contact_weights, contact_normal, node_v, n, s, j, c):
+    """Normal relative velocity n̂_j·(v_s − Σ_a w_a·v_a) of slot j [m/s]."""
+    vx = node_v[n, 0]
+    vy = node_v[n, 1]
+    vz = node_v[n, 2]
+    for a in range(4):
+        w = contact_weights[s, j, a]
+        i = master_elem_nodes[c, a]
+        vx -= w * node_v[i, 0]
+        vy -= w * node_v[i, 1]
+        vz -= w * node_v[i, 2]
+    return (vx * contact_normal[s, j, 0] + vy * contact_normal[s, j, 1]
+            + vz * contact_normal[s, j, 2])
+
+
+@njit(parallel=True, cache=True)
+def apply_impulses(node_impulse, node_mass, node_free, dt, node_x, node_v):
+    """v ← v + J/m and x ← x + Δt·J/m for every free node with an impulse J
+    [n, 3] (N·s); J is zeroed for the next use."""
+    for i in prange(node_impulse.shape[0]):
+        jx = node_impulse[i, 0]
+        jy = node_impulse[i, 1]
+        jz = node_impulse[i, 2]
+        if jx == 0.0 and jy == 0.0 and jz == 0.0:
+            continue
+        node_impulse[i, 0] = 0.0
+        node_impulse[i, 1] = 0.0
+        node_impulse[i, 2] = 0.0
+        if node_free[i] == 0:
+            continue
+        inv = 1.0 / node_mass[i]
+        kick_node(node_x, node_v, i, jx * inv, jy * inv, jz * inv, dt)

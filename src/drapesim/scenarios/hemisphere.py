@@ -19,17 +19,23 @@ import numpy as np
 from drapesim.amplitudes import GeometricRamp, smooth_step
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
-from drapesim.kernels.contact import compaction_cap_thicknesses, rigid_contact
+from drapesim.kernels.contact import (
+    compaction_cap_thicknesses,
+    implicit_normal_correction,
+    rigid_contact,
+)
 from drapesim.kernels.integrate import flange_damping_forces, flange_damping_loss
 from drapesim.kernels.plyply import (
     MAX_ACTIVE,
     PATCH_WIDTH,
+    apply_impulses,
     build_hash,
     element_neighbours,
     master_patches,
     pair_slaves,
     plyply_contact,
     plyply_contact_frozen,
+    plyply_implicit_impulses,
     scatter_plyply,
 )
 from drapesim.materials import Fabric
@@ -119,6 +125,16 @@ class _ContactEnergies:
         return float(np.sum(self.friction_loss))
 
 
+def penalty_time_step_s(solver) -> float:
+    """The step the contact penalties k = α·m/Δt² are taken at [s]: the plain explicit
+    step of the model (Model.reference_time_step_s) when the yarn stiffness scaling
+    lengthens the run's step, else the run's step itself."""
+    m = solver.model
+    if m.yarn_modulus_factor != 1.0 and m.reference_time_step_s > 0.0:
+        return min(m.reference_time_step_s, solver.dt)
+    return solver.dt
+
+
 @dataclass
 class ToolContact(_ContactEnergies):
     """One rigid tool in contact with every node, and its per-node contact state."""
@@ -157,6 +173,10 @@ class ToolContact(_ContactEnergies):
         self.friction_loss = np.zeros(n)
         self.damping_loss = np.zeros(n)
         self.penalty_energy = np.zeros(n)
+        self.normal_stiffness = np.zeros(n)
+        self.push = np.zeros(n)
+        self._tool_v = 0.0
+        self._implicit = False
 
     STATE = ("distance", "normal", "friction_force", "normal_force", "force_z", "tool_work",
              "friction_loss", "damping_loss", "penalty_energy")
@@ -164,21 +184,35 @@ class ToolContact(_ContactEnergies):
     after the step (forces): the checkpoint keeps all of them."""
 
     def apply(self, solver, offset_m: float, velocity_m_per_s: float, offset: float,
-              alpha: float, damping: float) -> None:
+              alpha: float, damping: float, stick_alpha: float | None = None) -> None:
         s, m = solver.state, solver.model
-        if self.compaction[0] > 0.0 and self._cap_dt != solver.dt:
+        penalty_dt = penalty_time_step_s(solver)
+        self._implicit = penalty_dt < solver.dt
+        if self.compaction[0] > 0.0 and self._cap_dt != penalty_dt:
             # where the law hands over to the penalty: fixed by α, Δt and the node
-            compaction_cap_thicknesses(self.node_area_m2, m.node_mass, alpha, solver.dt,
+            compaction_cap_thicknesses(self.node_area_m2, m.node_mass, alpha, penalty_dt,
                                        self.compaction, self._cap_thickness)
-            self._cap_dt = solver.dt
+            self._cap_dt = penalty_dt
         self.tool.distance(s.node_x, offset_m, self.distance, self.normal)
+        self._tool_v = velocity_m_per_s
         rigid_contact(self.distance, self.normal, s.node_v, m.node_mass, self.node_area_m2,
                       self._cap_thickness, m.node_free, offset, self.compaction, alpha,
-                      damping, self.friction,
-                      velocity_m_per_s, solver.dt,
+                      alpha if stick_alpha is None else stick_alpha, damping, self.friction,
+                      velocity_m_per_s, solver.dt, penalty_dt,
                       self.friction_force, self.normal_force, s.node_ext_force, self.force_z,
                       self.tool_work, self.friction_loss, self.damping_loss,
-                      self.penalty_energy)
+                      self.penalty_energy, self.normal_stiffness, self.push)
+
+    def correct(self, solver) -> None:
+        """After the update: the normal contact made implicit where the penalty is
+        stiffer than the step allows explicitly (kernels.contact.implicit_normal_correction);
+        nothing in the plain explicit scheme."""
+        if not self._implicit:
+            return
+        s, m = solver.state, solver.model
+        implicit_normal_correction(self.normal, self.normal_stiffness, self.push, m.node_mass,
+                                   m.node_free, self._tool_v, solver.dt, s.node_x, s.node_v,
+                                   self.force_z, self.tool_work, s.node_ext_work)
 
 
 
@@ -235,6 +269,11 @@ class PlyPlyContact(_ContactEnergies):
         self.cell_size = 1.5 * self.element_size_m
         self._steps_since = self.search_interval
         self.neighbours = element_neighbours(self.master_elem_nodes)
+        self.slot_impulse = np.zeros((ns, MAX_ACTIVE, 3))
+        self.slave_impulse = np.zeros((ns, 3))
+        self.node_impulse = np.zeros((self.node_count, 3))
+        self._implicit = False
+        self._alpha = 0.0
 
     STATE = ("pair", "friction_force", "normal_force", "slave_force", "friction_loss",
              "damping_loss", "penalty_energy", "contact_elems", "contact_weights",
@@ -256,24 +295,35 @@ class PlyPlyContact(_ContactEnergies):
         self.friction_force[self.pair < 0] = 0.0
         self._steps_since = 0
 
-    def apply(self, solver, offset: float, alpha: float, damping: float) -> None:
+    def apply(self, solver, offset: float, alpha: float, damping: float,
+              stick_alpha: float | None = None) -> None:
         s, m = solver.state, solver.model
+        stick = alpha if stick_alpha is None else stick_alpha
+        penalty_dt = penalty_time_step_s(solver)
+        self._implicit = penalty_dt < solver.dt
+        self._alpha = alpha
+        if self._implicit:
+            # the explicit damper keeps the damping coefficient of a penalty taken at
+            # the run's step (c ∝ √k): on the stiff one it would exceed its own
+            # stability limit (c·Δt/m < 2) where four slots and two passes meet
+            damping = damping * penalty_dt / solver.dt
         if self._since_geometry >= self.geometry_every:
             master_patches(s.node_x, self.master_elem_nodes, self.patch)
             if self._steps_since >= self.search_interval:
                 self._pair(s.node_x)
             plyply_contact(self.slave_nodes, self.pair, self.master_elem_nodes,
                            self.neighbours, self.patch, s.node_x, s.node_v, m.node_mass,
-                           self.side, offset, self.geometry_margin_m, alpha, damping,
-                           self.friction, solver.dt, self.friction_force, self.normal_force,
+                           self.side, offset, self.geometry_margin_m, alpha, stick, damping,
+                           self.friction, solver.dt, penalty_dt, self.friction_force,
+                           self.normal_force,
                            self.slave_force, self.contact_elems, self.contact_force,
                            self.contact_weights, self.contact_normal, self.friction_loss,
                            self.damping_loss, self.penalty_energy)
             self._since_geometry = 0
         else:
             plyply_contact_frozen(self.slave_nodes, self.master_elem_nodes, s.node_x,
-                                  s.node_v, m.node_mass, offset, alpha, damping,
-                                  self.friction, solver.dt, self.friction_force,
+                                  s.node_v, m.node_mass, offset, alpha, stick, damping,
+                                  self.friction, solver.dt, penalty_dt, self.friction_force,
                                   self.normal_force, self.slave_force, self.contact_elems,
                                   self.contact_force, self.contact_weights,
                                   self.contact_normal, self.friction_loss,
@@ -285,6 +335,21 @@ class PlyPlyContact(_ContactEnergies):
                        self.contact_force, self.contact_weights, numba.get_num_threads(),
                        s.node_ext_force)
 
+    def correct(self, solver) -> None:
+        """After the update: the normal penalty made implicit where it is stiffer than
+        the step allows explicitly (kernels.plyply.plyply_implicit_impulses)."""
+        s, m = solver.state, solver.model
+        plyply_implicit_impulses(self.slave_nodes, self.master_elem_nodes, s.node_v,
+                                 m.node_mass, self._alpha, solver.dt,
+                                 penalty_time_step_s(solver), self.contact_elems,
+                                 self.contact_force, self.contact_weights,
+                                 self.contact_normal, self.slave_impulse, self.slot_impulse)
+        scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
+                       self.master_node_hi, self.slave_impulse, self.contact_elems,
+                       self.slot_impulse, self.contact_weights, numba.get_num_threads(),
+                       self.node_impulse)
+        apply_impulses(self.node_impulse, m.node_mass, m.node_free, solver.dt, s.node_x,
+                       s.node_v)
 
 
 @dataclass
@@ -302,6 +367,10 @@ class FormingStage:
     alpha: float
     damping: float
     ply_pairs: list = field(default_factory=list)
+    plyply_alpha: float | None = None
+    """α of the ply–ply penalty (None: ``alpha``, the tools')."""
+    stick_alpha: float | None = None
+    """α of the friction's stick springs, k = α·m/Δt² (None: that of the penalty)."""
     platen_z_m: float = 0.0
     """Upper platen offset from its initial position [m]."""
     platen_v_m_per_s: float = 0.0
@@ -328,7 +397,7 @@ class FormingStage:
 
     def apply_forces(self, solver) -> None:
         t = solver.state.time_s
-        args = (self.contact_offset_m, self.alpha, self.damping)
+        args = (self.contact_offset_m, self.alpha, self.damping, self.stick_alpha)
         self.punch.apply(solver, -self.motion.offset_m(t),
                          -self.motion.velocity_m_per_s(t), *args)
         self.lower.apply(solver, 0.0, 0.0, *args)
@@ -344,9 +413,19 @@ class FormingStage:
     def apply_plyply(self, solver) -> None:
         """Contact between neighbouring plies (both ways)."""
         for pair in self.ply_pairs:
-            pair.apply(solver, 2.0 * self.contact_offset_m, self.alpha, self.damping)
+            pair.apply(solver, 2.0 * self.contact_offset_m,
+                       self.alpha if self.plyply_alpha is None else self.plyply_alpha,
+                       self.damping, self.stick_alpha)
 
     def after_advance(self, solver) -> None:
+        implicit = [p for p in self.ply_pairs if p._implicit]
+        for pair in implicit:  # one pass after the other: each damps what is left
+            pair.correct(solver)
+        self.punch.correct(solver)
+        self.lower.correct(solver)
+        if self.upper._implicit:
+            self.upper.correct(solver)
+            self._reaction_N = -float(np.sum(self.upper.force_z))
         dt = solver.dt
         t_n = solver.state.time_s - dt
         f_bh = self.blank_holder_force_N(t_n)
@@ -460,7 +539,8 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     model = build_model(meshes, fabric, hourglass_coefficient=num.hourglass_coefficient,
                         safety=num.time_step_safety, bulk_viscosity=num.bulk_viscosity,
                         hourglass_out_of_plane=num.hourglass_out_of_plane,
-                        target_time_step_s=target)
+                        target_time_step_s=target,
+                        yarn_modulus_factor=num.yarn_modulus_factor)
     n = model.node_count
     radius_hole = 0.5 * tools.hole_diameter_mm * 1e-3
     fillet = tools.hole_edge_radius_mm * 1e-3
@@ -489,6 +569,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         bhf_punch_m=table[:, 0] * 1e-3, bhf_force_N=table[:, 1],
         platen_mass_kg=tools.blank_holder_mass_kg, contact_offset_m=0.5 * t,
         alpha=num.contact_penalty, damping=num.contact_damping,
+        plyply_alpha=num.plyply_contact_penalty, stick_alpha=num.contact_stick_penalty,
         flange_damping_per_s=num.flange_damping_per_s, flange_radius_m=(
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet))

@@ -1,0 +1,145 @@
+"""Implicit normal contact (yarn stiffness scaling): stable far beyond the explicit limit,
+with the static force of the penalty, and momentum conserved between the plies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drapesim.kernels.contact import implicit_normal_correction, rigid_contact
+from drapesim.kernels.plyply import (
+    MAX_ACTIVE,
+    PATCH_WIDTH,
+    apply_impulses,
+    element_neighbours,
+    master_patches,
+    plyply_contact,
+    plyply_implicit_impulses,
+    scatter_plyply,
+)
+from drapesim.tools import HoledPlaten
+
+PENALTY_DT = 1e-7
+"""The step the penalties are taken at (k = α·m/Δt²); the runs below take ten times it."""
+MASS = 1e-6
+ALPHA = 0.1
+
+
+def _press_on_platen(steps, implicit, force_N=1.0):
+    """One node pushed onto the lower platen by a constant force, at ten times the
+    penalty's step: kΔt²/m = 10, beyond the explicit limit of 4."""
+    platen = HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, face_z_m=0.0, facing=1)
+    dt = 10 * PENALTY_DT
+    offset = 0.2e-3
+    x = np.array([[0.1, 0.0, offset]])
+    v = np.zeros((1, 3))
+    d, nrm = np.zeros(1), np.zeros((1, 3))
+    arrays = [np.zeros((1, 3)), np.zeros(1), np.zeros((1, 3)), np.zeros(1), np.zeros(1),
+              np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)]
+    ff, fn, ext, fz, work, loss, damp, pen, stiff, push = arrays
+    speeds = []
+    for _ in range(steps):
+        ext[:] = 0.0
+        platen.distance(x, 0.0, d, nrm)
+        rigid_contact(d, nrm, v, np.full(1, MASS), np.zeros(1), np.zeros(1),
+                      np.ones(1, np.uint8), offset, np.zeros(5), ALPHA, ALPHA, 0.0, 0.0, 0.0,
+                      dt, PENALTY_DT, ff, fn, ext, fz, work, loss, damp, pen, stiff, push)
+        v[0, 2] += dt * (ext[0, 2] - force_N) / MASS
+        x[0, 2] += dt * v[0, 2]
+        if implicit:
+            implicit_normal_correction(nrm, stiff, push, np.full(1, MASS), np.ones(1, np.uint8),
+                                       0.0, dt, x, v, fz, work, np.zeros(1))
+        speeds.append(abs(v[0, 2]))
+        if not np.isfinite(v).all():
+            break
+    k = ALPHA * MASS / PENALTY_DT**2
+    return offset - x[0, 2], force_N / k, np.array(speeds)
+
+
+def test_implicit_tool_contact_is_stable_beyond_the_explicit_limit_with_the_penalty_force():
+    penetration, static, speeds = _press_on_platen(300, implicit=True)
+    # the static penetration of k = α·m/Δt_penalty², not of the longer step's penalty
+    assert penetration == pytest.approx(static, rel=1e-9)
+    assert speeds[-1] < 1e-9 * speeds.max()
+    _, _, explicit = _press_on_platen(300, implicit=False)
+    assert not np.isfinite(explicit[-1]) or explicit[-1] > 1e6 * speeds[-1]
+
+
+def _grid(cells=2, size=1e-3):
+    nid = lambda i, j: j * (cells + 1) + i  # noqa: E731
+    elem = np.array([[nid(i, j), nid(i + 1, j), nid(i + 1, j + 1), nid(i, j + 1)]
+                     for j in range(cells) for i in range(cells)])
+    xy = np.array([(i * size, j * size) for j in range(cells + 1) for i in range(cells + 1)])
+    return elem, np.column_stack([xy, np.zeros(len(xy))])
+
+
+def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None):
+    """A slave node over the centre node of a 2 × 2 master grid (four slots), pushed down
+    by a constant force at ten times the penalty's step. Returns the penetration, its
+    static value, the slave's speeds, and the momentum the impulses changed."""
+    elem, master = _grid()
+    offset = 0.4e-3
+    x = np.vstack([master, [[1e-3, 1e-3, offset]]])
+    n = len(x)
+    slave = np.array([n - 1])
+    mass = np.full(n, master_mass)
+    mass[-1] = MASS
+    free = np.ones(n, np.uint8)
+    rng = np.random.default_rng(seed)
+    v = np.zeros((n, 3)) if seed is None else rng.normal(scale=1e-3, size=(n, 3))
+    dt = 10 * PENALTY_DT
+    nb = element_neighbours(elem)
+    patch = np.zeros((len(elem), PATCH_WIDTH))
+    pair = np.array([0])
+    state = dict(ff=np.zeros((1, 3)), fn=np.zeros(1), sf=np.zeros((1, 3)),
+                 ce=np.full((1, MAX_ACTIVE), -1, np.int64), cf=np.zeros((1, MAX_ACTIVE, 3)),
+                 cw=np.zeros((1, MAX_ACTIVE, 4)), cn=np.zeros((1, MAX_ACTIVE, 3)),
+                 loss=np.zeros(1), damp=np.zeros(1), pen=np.zeros(1))
+    slot_impulse = np.zeros((1, MAX_ACTIVE, 3))
+    slave_impulse = np.zeros((1, 3))
+    node_impulse = np.zeros((n, 3))
+    speeds, momentum = [], []
+    for _ in range(steps):
+        master_patches(x, elem, patch)
+        ext = np.zeros((n, 3))
+        plyply_contact(slave, pair, elem, nb, patch, x, v, mass, 1.0, offset, 0.0, ALPHA,
+                       ALPHA, 0.0, 0.0, dt, PENALTY_DT, state["ff"], state["fn"], state["sf"],
+                       state["ce"], state["cf"], state["cw"], state["cn"], state["loss"],
+                       state["damp"], state["pen"])
+        scatter_plyply(slave, elem, 0, n - 1, state["sf"], state["ce"], state["cf"],
+                       state["cw"], 2, ext)
+        ext[-1, 2] -= force_N
+        ext[4, 2] += force_N  # the master node under the slave held by an opposite load
+        v += dt * ext / mass[:, None]
+        x += dt * v
+        if implicit:
+            before = (mass[:, None] * v).sum(axis=0)
+            plyply_implicit_impulses(slave, elem, v, mass, ALPHA, dt, PENALTY_DT, state["ce"],
+                                     state["cf"], state["cw"], state["cn"], slave_impulse,
+                                     slot_impulse)
+            scatter_plyply(slave, elem, 0, n - 1, slave_impulse, state["ce"], slot_impulse,
+                           state["cw"], 2, node_impulse)
+            apply_impulses(node_impulse, mass, free, dt, x, v)
+            momentum.append((mass[:, None] * v).sum(axis=0) - before)
+        speeds.append(abs(v[-1, 2] - v[4, 2]))
+        if not np.isfinite(v).all():
+            break
+    kp = ALPHA * 0.5 * MASS / PENALTY_DT**2
+    penetration = offset - (x[-1, 2] - x[4, 2])
+    return penetration, force_N / (4 * kp), np.array(speeds), np.array(momentum)
+
+
+def test_implicit_plyply_contact_is_stable_beyond_the_explicit_limit_with_the_penalty_force():
+    # the master a thousand times heavier: close to a rigid one
+    penetration, static, speeds, _ = _press_on_ply(400, True, 1e3 * MASS)
+    assert penetration == pytest.approx(static, rel=1e-6)
+    assert speeds[-1] < 1e-6 * speeds.max()
+    _, _, explicit, _ = _press_on_ply(400, False, 1e3 * MASS)
+    assert not np.isfinite(explicit[-1]) or explicit[-1] > 1e6 * speeds[-1]
+
+
+def test_implicit_plyply_impulses_conserve_momentum():
+    # masters as heavy as the slave, moving at random: every impulse on the slave has
+    # its reaction on the master nodes (to rounding)
+    _, _, _, momentum = _press_on_ply(50, True, MASS, seed=3)
+    assert np.abs(momentum).max() < 1e-12 * MASS
