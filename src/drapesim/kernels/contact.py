@@ -199,6 +199,7 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
 def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thickness,
                   node_free, offset, compaction, penalty_alpha, stick_alpha,
                   damping_ratio, friction_coefficient, tool_velocity_z, dt, penalty_dt,
+                  max_damping_rate,
                   node_friction_force, node_normal_force, node_ext_force, node_tool_force_z,
                   node_tool_work, node_friction_loss, node_damping_loss, node_penalty_energy,
                   node_normal_stiffness, node_push):
@@ -253,7 +254,11 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
             fn = -k * g
             k_normal = k
             e_normal = 0.5 * fn * fn / k
-        fd = -2.0 * damping_ratio * math.sqrt(k_normal * m) * rvn
+        # with the penalty taken at a shorter step than the run's the damper is capped
+        # at c·Δt/m = max_damping_rate (its own explicit limit is 2, shared with the
+        # ply–ply contact's damper on the same node)
+        fd = -min(2.0 * damping_ratio * math.sqrt(k_normal * m),
+                  max_damping_rate * m / dt) * rvn
         if fn + fd < 0.0:  # damping may not pull the node onto the tool
             fd = -fn
         fx, fy, fz, ft, loss = coulomb_return_mapping(

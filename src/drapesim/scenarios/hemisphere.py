@@ -125,6 +125,12 @@ class _ContactEnergies:
         return float(np.sum(self.friction_loss))
 
 
+IMPLICIT_DAMPING_RATE = 0.5
+"""Cap on a tool contact's explicit damper, c·Δt/m, when the contact is implicit (its
+stiff penalty would otherwise give up to 2·ξ·√(kΔt²/m) = 1.3 at f = 0.01, and with the
+ply–ply damper on the same node pass the damper's own explicit limit of 2)."""
+
+
 def penalty_time_step_s(solver) -> float:
     """The step the contact penalties k = α·m/Δt² are taken at [s]: the plain explicit
     step of the model (Model.reference_time_step_s) when the yarn stiffness scaling
@@ -199,6 +205,7 @@ class ToolContact(_ContactEnergies):
                       self._cap_thickness, m.node_free, offset, self.compaction, alpha,
                       alpha if stick_alpha is None else stick_alpha, damping, self.friction,
                       velocity_m_per_s, solver.dt, penalty_dt,
+                      IMPLICIT_DAMPING_RATE if self._implicit else math.inf,
                       self.friction_force, self.normal_force, s.node_ext_force, self.force_z,
                       self.tool_work, self.friction_loss, self.damping_loss,
                       self.penalty_energy, self.normal_stiffness, self.push)
