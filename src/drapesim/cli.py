@@ -343,6 +343,10 @@ def picture_frame(
     unload_to: Annotated[float, typer.Option(
         "--unload-to", help="Load–unload–reload: unload to this fraction of the travel, "
         "then reload (0: monotone).")] = 0.0,
+    yarn_modulus_factor: Annotated[float, typer.Option(
+        "--yarn-modulus-factor", help="Yarn stiffness scaling: the yarns' tensile "
+        "stiffness taken this many times (in [κ, 1]; the compressive and hourglass "
+        "stiffnesses kept), a step 1/√factor longer (1: the plain explicit scheme).")] = 1.0,
     threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     overwrite: OverwriteOption = False,
@@ -364,6 +368,10 @@ def picture_frame(
     fabric = load_material(material)
     if not element_size > 0:
         raise InputError(f"--element-size must be positive (got {element_size:g})")
+    if not fabric.compression_ratio <= yarn_modulus_factor <= 1.0:
+        raise InputError(f"--yarn-modulus-factor must lie in [{fabric.compression_ratio:g}, 1] "
+                         "(the material's compression ratio up to 1; got "
+                         f"{yarn_modulus_factor:g})")
     elements = pf.element_count_bound(element_size)
     check_memory(elements, element_size, force=force)
     try:
@@ -373,7 +381,7 @@ def picture_frame(
             summary = pf.run(fabric, direction.value, out, element_size_mm=element_size,
                              max_displacement_mm_=max_displacement,
                              ramp_rate_per_s=ramp_rate, unload_fraction=unload_to,
-                             progress=progress)
+                             progress=progress, yarn_modulus_factor=yarn_modulus_factor)
     except SimulationUnstable as exc:
         _report_unstable(exc)
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "

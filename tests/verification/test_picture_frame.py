@@ -107,3 +107,21 @@ def test_load_unload_reload_shows_irreversible_stitch_damage(tmp_path):
     assert s["stitch_damage_interior_mean"] == pytest.approx(1 - intact, abs=0.02)
     assert s["rmse_percent"] <= 2.0  # against the law along the path, with its history
     assert s["energy_balance_error_percent"] < 1.0
+
+
+def test_yarn_stiffness_scaling_gives_back_the_law_in_a_third_of_the_steps(tmp_path):
+    # the frame shears the fabric through the yarns of its arms: a tenth of their
+    # tensile stiffness lets the arms stretch a little (RMSE 1.7 % against 0.6 % at
+    # 4 mm), within the test's 2 %, in 1/√10 the steps (a little more: the hourglass
+    # stiffness is kept)
+    fabric = load_material("fcim359")
+    plain = pf.run(fabric, "positive", tmp_path / "plain", element_size_mm=4.0,
+                   progress=False)
+    scaled = pf.run(fabric, "positive", tmp_path / "scaled", element_size_mm=4.0,
+                    progress=False, yarn_modulus_factor=0.1)
+    assert scaled["yarn_modulus_factor"] == 0.1
+    assert scaled["rmse_percent"] <= 2.0
+    assert abs(scaled["rmse_percent"] - plain["rmse_percent"]) < 1.5
+    assert scaled["kinetic_to_internal_max_percent"] < 1.0
+    assert scaled["energy_balance_error_percent"] < 1.0
+    assert 0.3 < scaled["steps"] / plain["steps"] < 0.36

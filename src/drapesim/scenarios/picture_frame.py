@@ -207,7 +207,7 @@ def setup(fabric: Fabric, direction: str, *, element_size_mm: float = 1.0,
           fabric_length_mm: float = FABRIC_LENGTH_MM,
           unload_fraction: float = 0.0, hourglass_coefficient: float | None = None,
           safety: float | None = None, target_time_step_s: float | None = None,
-          ) -> PictureFrameSetup:
+          yarn_modulus_factor: float = 1.0) -> PictureFrameSetup:
     if direction not in ("positive", "negative"):
         raise InputError(f"direction must be 'positive' or 'negative' (got '{direction}')")
     if not element_size_mm > 0:
@@ -228,7 +228,8 @@ def setup(fabric: Fabric, direction: str, *, element_size_mm: float = 1.0,
     if safety is not None:
         kwargs["safety"] = safety
     model = build_model([mesh], fabric, prescribed_nodes=clamped,
-                        target_time_step_s=target_time_step_s, **kwargs)
+                        target_time_step_s=target_time_step_s,
+                        yarn_modulus_factor=yarn_modulus_factor, **kwargs)
     L = frame_length_mm * 1e-3
     if ramp_rate_per_s is not None and not ramp_rate_per_s > 0:
         raise InputError("ramp rate must be positive")
@@ -349,6 +350,7 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
         "direction": direction,
         "element_size_mm": element_size_mm,
         "elements": su.model.element_count,
+        "yarn_modulus_factor": su.model.yarn_modulus_factor,
         "steps": stats.steps,
         "wall_s": time.perf_counter() - wall0,
         "solver_wall_s": stats.wall_s,
