@@ -80,14 +80,17 @@ def test_compaction_clamps_to_the_laws_thickness():
     assert solver.stats.energies[-1].balance_error_percent < 0.05
 
 
-def test_two_ply_forming_identical_with_one_and_two_threads():
+@pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])
+def test_two_ply_forming_identical_with_one_and_two_threads(yarn_modulus_factor):
     # the ply–ply reactions of many slaves meet at the same master nodes: summed per node
-    # in slave order, the result must not depend on the thread count
+    # in slave order, the result must not depend on the thread count (with the yarn
+    # stiffness scaling the implicit contact's impulses as well)
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two threads")
     cfg = FormConfig.model_validate({
         "mesh": {"element_size_mm": 10.0}, "blank": {"plies": 2},
-        "process": {"punch_stroke_mm": 10.0, "frames_mm": [10.0], "punch_time_ms": 3.0}})
+        "process": {"punch_stroke_mm": 10.0, "frames_mm": [10.0], "punch_time_ms": 3.0},
+        "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
     results = []
     for threads in (1, 2):
         numba.set_num_threads(threads)
