@@ -109,16 +109,17 @@ def test_load_unload_reload_shows_irreversible_stitch_damage(tmp_path):
     assert s["energy_balance_error_percent"] < 1.0
 
 
-def test_yarn_stiffness_scaling_gives_back_the_law_in_a_third_of_the_steps(tmp_path):
+def test_yarn_stiffness_scaling_gives_back_the_law_in_a_third_of_the_steps(frame_run,
+                                                                           tmp_path):
     # the frame shears the fabric through the yarns of its arms: a tenth of their
     # tensile stiffness lets the arms stretch a little (RMSE 1.7 % against 0.6 % at
     # 4 mm), within the test's 2 %, in 1/√10 the steps (a little more: the hourglass
     # stiffness is kept)
-    fabric = load_material("fcim359")
-    plain = pf.run(fabric, "positive", tmp_path / "plain", element_size_mm=4.0,
-                   progress=False)
-    scaled = pf.run(fabric, "positive", tmp_path / "scaled", element_size_mm=4.0,
-                    progress=False, yarn_modulus_factor=0.1)
+    direction, plain, _ = frame_run
+    if direction != "positive":
+        pytest.skip("one direction is enough (the positive one has the stitch)")
+    scaled = pf.run(load_material("fcim359"), "positive", tmp_path / "scaled",
+                    element_size_mm=ELEMENT_SIZE_MM, progress=False, yarn_modulus_factor=0.1)
     assert scaled["yarn_modulus_factor"] == 0.1
     assert scaled["rmse_percent"] <= 2.0
     assert abs(scaled["rmse_percent"] - plain["rmse_percent"]) < 1.5
