@@ -210,16 +210,17 @@ class ToolContact(_ContactEnergies):
                       self.tool_work, self.friction_loss, self.damping_loss,
                       self.penalty_energy, self.normal_stiffness, self.push)
 
-    def correct(self, solver) -> None:
+    def correct(self, solver) -> bool:
         """After the update: the normal contact made implicit where the penalty is
         stiffer than the step allows explicitly (kernels.contact.implicit_normal_correction);
-        nothing in the plain explicit scheme."""
+        nothing in the plain explicit scheme. True if it corrected (force_z changed)."""
         if not self._implicit:
-            return
+            return False
         s, m = solver.state, solver.model
         implicit_normal_correction(self.normal, self.normal_stiffness, self.push, m.node_mass,
                                    m.node_free, self._tool_v, solver.dt, s.node_x, s.node_v,
                                    self.force_z, self.tool_work, s.node_ext_work)
+        return True
 
 
 
@@ -281,6 +282,7 @@ class PlyPlyContact(_ContactEnergies):
         self.node_impulse = np.zeros((self.node_count, 3))
         self._implicit = False
         self._alpha = 0.0
+        self._penalty_dt = 0.0
 
     STATE = ("pair", "friction_force", "normal_force", "slave_force", "friction_loss",
              "damping_loss", "penalty_energy", "contact_elems", "contact_weights",
@@ -306,7 +308,7 @@ class PlyPlyContact(_ContactEnergies):
               stick_alpha: float | None = None) -> None:
         s, m = solver.state, solver.model
         stick = alpha if stick_alpha is None else stick_alpha
-        penalty_dt = penalty_time_step_s(solver)
+        penalty_dt = self._penalty_dt = penalty_time_step_s(solver)
         self._implicit = penalty_dt < solver.dt
         self._alpha = alpha
         if self._implicit:
@@ -344,11 +346,14 @@ class PlyPlyContact(_ContactEnergies):
 
     def correct(self, solver) -> None:
         """After the update: the normal penalty made implicit where it is stiffer than
-        the step allows explicitly (kernels.plyply.plyply_implicit_impulses)."""
+        the step allows explicitly (kernels.plyply.plyply_implicit_impulses); nothing in
+        the plain explicit scheme."""
+        if not self._implicit:
+            return
         s, m = solver.state, solver.model
         plyply_implicit_impulses(self.slave_nodes, self.master_elem_nodes, s.node_v,
                                  m.node_mass, self._alpha, solver.dt,
-                                 penalty_time_step_s(solver), self.contact_elems,
+                                 self._penalty_dt, self.contact_elems,
                                  self.contact_force, self.contact_weights,
                                  self.contact_normal, self.slave_impulse, self.slot_impulse)
         scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
@@ -425,13 +430,11 @@ class FormingStage:
                        self.damping, self.stick_alpha)
 
     def after_advance(self, solver) -> None:
-        implicit = [p for p in self.ply_pairs if p._implicit]
-        for pair in implicit:  # one pass after the other: each damps what is left
+        for pair in self.ply_pairs:  # one pass after the other: each damps what is left
             pair.correct(solver)
         self.punch.correct(solver)
         self.lower.correct(solver)
-        if self.upper._implicit:
-            self.upper.correct(solver)
+        if self.upper.correct(solver):
             self._reaction_N = -float(np.sum(self.upper.force_z))
         dt = solver.dt
         t_n = solver.state.time_s - dt
