@@ -48,7 +48,7 @@ def _press_on_platen(steps, implicit, force_N=1.0):
         x[0, 2] += dt * v[0, 2]
         if implicit:
             implicit_normal_correction(nrm, stiff, push, np.full(1, MASS), np.ones(1, np.uint8),
-                                       0.0, dt, x, v, fz, work, np.zeros(1))
+                                       0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1))
         speeds.append(abs(v[0, 2]))
         if not np.isfinite(v).all():
             break
@@ -73,13 +73,19 @@ def _grid(cells=2, size=1e-3):
     return elem, np.column_stack([xy, np.zeros(len(xy))])
 
 
-def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None):
+def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None, approach=0.0,
+                  sweeps=1):
     """A slave node over the centre node of a 2 × 2 master grid (four slots), pushed down
-    by a constant force at ten times the penalty's step. Returns the penetration, its
-    static value, the slave's speeds, and the momentum the impulses changed."""
+    by a constant force at ten times the penalty's step (or, with ``approach`` m/s,
+    arriving from a gap of 1.5 steps at that speed). Returns the penetration, its
+    static value, the slave's relative normal velocities (positive: separating), and
+    the momentum the impulses changed."""
     elem, master = _grid()
     offset = 0.4e-3
-    x = np.vstack([master, [[1e-3, 1e-3, offset]]])
+    dt = 10 * PENALTY_DT
+    gap = 1.5 * approach * dt
+    margin = 10.0 * gap
+    x = np.vstack([master, [[1e-3, 1e-3, offset + gap]]])
     n = len(x)
     slave = np.array([n - 1])
     mass = np.full(n, master_mass)
@@ -87,7 +93,7 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None):
     free = np.ones(n, np.uint8)
     rng = np.random.default_rng(seed)
     v = np.zeros((n, 3)) if seed is None else rng.normal(scale=1e-3, size=(n, 3))
-    dt = 10 * PENALTY_DT
+    v[-1, 2] -= approach
     nb = element_neighbours(elem)
     patch = np.zeros((len(elem), PATCH_WIDTH))
     pair = np.array([0])
@@ -102,7 +108,7 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None):
     for _ in range(steps):
         master_patches(x, elem, patch)
         ext = np.zeros((n, 3))
-        plyply_contact(slave, pair, elem, nb, patch, x, v, mass, 1.0, offset, 0.0, ALPHA,
+        plyply_contact(slave, pair, elem, nb, patch, x, v, mass, 1.0, offset, margin, ALPHA,
                        ALPHA, 0.0, 0.0, dt, PENALTY_DT, state["ff"], state["fn"], state["sf"],
                        state["ce"], state["cf"], state["cw"], state["cn"], state["loss"],
                        state["damp"], state["pen"])
@@ -114,14 +120,16 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None):
         x += dt * v
         if implicit:
             before = (mass[:, None] * v).sum(axis=0)
-            plyply_implicit_impulses(slave, elem, v, mass, ALPHA, dt, PENALTY_DT, state["ce"],
-                                     state["cf"], state["cw"], state["cn"], slave_impulse,
-                                     slot_impulse)
-            scatter_plyply(slave, elem, 0, n - 1, slave_impulse, state["ce"], slot_impulse,
-                           state["cw"], 2, node_impulse)
-            apply_impulses(node_impulse, mass, free, dt, x, v)
+            slot_lambda = np.zeros((1, MAX_ACTIVE))
+            for _ in range(sweeps):
+                plyply_implicit_impulses(slave, elem, x, v, mass, offset, ALPHA, dt,
+                                         PENALTY_DT, state["ce"], state["cf"], state["cw"],
+                                         state["cn"], slot_lambda, slave_impulse, slot_impulse)
+                scatter_plyply(slave, elem, 0, n - 1, slave_impulse, state["ce"],
+                               slot_impulse, state["cw"], 2, node_impulse)
+                apply_impulses(node_impulse, mass, free, dt, x, v)
             momentum.append((mass[:, None] * v).sum(axis=0) - before)
-        speeds.append(abs(v[-1, 2] - v[4, 2]))
+        speeds.append(v[-1, 2] - v[4, 2])
         if not np.isfinite(v).all():
             break
     kp = ALPHA * 0.5 * MASS / PENALTY_DT**2
@@ -132,9 +140,11 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None):
 def test_implicit_plyply_contact_is_stable_beyond_the_explicit_limit_with_the_penalty_force():
     # the master a thousand times heavier: close to a rigid one
     penetration, static, speeds, _ = _press_on_ply(400, True, 1e3 * MASS)
+    speeds = np.abs(speeds)
     assert penetration == pytest.approx(static, rel=1e-6)
     assert speeds[-1] < 1e-6 * speeds.max()
     _, _, explicit, _ = _press_on_ply(400, False, 1e3 * MASS)
+    explicit = np.abs(explicit)
     assert not np.isfinite(explicit[-1]) or explicit[-1] > 1e6 * speeds[-1]
 
 
@@ -143,3 +153,24 @@ def test_implicit_plyply_impulses_conserve_momentum():
     # its reaction on the master nodes (to rounding)
     _, _, _, momentum = _press_on_ply(50, True, MASS, seed=3)
     assert np.abs(momentum).max() < 1e-12 * MASS
+
+
+def test_implicit_plyply_contact_that_closes_within_a_step_does_not_bounce():
+    # a slave arriving at 0.1 m/s, the contact closing between two steps: the explicit
+    # update lets it in by a whole step's travel; taken at the step's end the penalty
+    # stops it there (without that, the next step's force k·p threw it back out at the
+    # speed it came in, an elastic bounce, whatever kΔt²/m)
+    approach = 0.1
+    _, _, velocity, _ = _press_on_ply(60, True, 1e3 * MASS, force_N=0.0, approach=approach)
+    assert velocity[0] < 0.0  # still approaching before the contact closes
+    assert velocity.max() < 0.05 * approach
+
+
+def test_a_further_implicit_sweep_changes_nothing_once_a_single_contact_is_solved():
+    # one slave on one (heavy) master: the first sweep solves the slot's backward-Euler
+    # step exactly, so the residual a second sweep corrects is zero (to rounding)
+    one = _press_on_ply(40, True, 1e3 * MASS, seed=5)
+    three = _press_on_ply(40, True, 1e3 * MASS, seed=5, sweeps=3)
+    scale = np.abs(one[2]).max()
+    assert np.abs(one[2] - three[2]).max() < 1e-9 * scale
+    assert one[0] == pytest.approx(three[0], rel=1e-9)

@@ -152,8 +152,8 @@ def coulomb_return_mapping(ox, oy, oz, nx, ny, nz, vx, vy, vz, k, dt, mu, fn):
 
 @njit(parallel=True, cache=True)
 def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_mass, node_free,
-                               tool_velocity_z, dt, node_x, node_v, node_tool_force_z,
-                               node_tool_work, node_ext_work):
+                               tool_velocity_z, dt, node_lambda, node_x, node_v,
+                               node_tool_force_z, node_tool_work, node_ext_work):
     """The normal contact of one rigid tool made linearly implicit, after the explicit
     update (x, v at n+1, n+½ from rigid_contact's forces at n).
 
@@ -183,11 +183,15 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
         m = node_mass[i]
         u = node_v[i, 0] * nx + node_v[i, 1] * ny + (node_v[i, 2] - tool_velocity_z) * nz
         a = k * dt * dt / m
-        du = -a / (1.0 + a) * u
-        f = m * du / dt
-        if node_push[i] + f < 0.0:  # no pull onto the tool
-            f = -node_push[i]
-            du = f * dt / m
+        # the residual of λ = −k·Δt²·u (λ the node's correction impulse so far in this
+        # step, node_lambda [n] N·s, u with it): on the first sweep du = −a/(1 + a)·u
+        lam = node_lambda[i]
+        impulse = (-k * dt * dt * u - lam) / (1.0 + a)
+        if node_push[i] * dt + lam + impulse < 0.0:  # no pull onto the tool
+            impulse = -node_push[i] * dt - lam
+        node_lambda[i] = lam + impulse
+        du = impulse / m
+        f = impulse / dt
         kick_node(node_x, node_v, i, du * nx, du * ny, du * nz, dt)
         mean_u = u + 0.5 * du
         node_tool_work[i] += f * nz * tool_velocity_z * dt

@@ -683,9 +683,10 @@ def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_h
 
 
 @njit(parallel=True, cache=True)
-def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_v, node_mass, penalty_alpha,
-                             dt, penalty_dt, contact_elems, contact_force, contact_weights,
-                             contact_normal, slave_impulse, slot_impulse):
+def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
+                             offset, penalty_alpha, dt, penalty_dt, contact_elems,
+                             contact_force, contact_weights, contact_normal, slot_lambda,
+                             slave_impulse, slot_impulse):
     """The ply–ply penalty made linearly implicit in the normal direction, after the
     explicit update (velocities at n+½ from plyply_contact's forces at n): per slot j
     of slave s, the impulse [N·s] that takes the normal relative velocity
@@ -717,7 +718,8 @@ def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_v, node_mass, 
             slot_impulse[s, j, 1] = 0.0
             slot_impulse[s, j, 2] = 0.0
             c = contact_elems[s, j]
-            if c < 0 or _slot_push(contact_force, contact_normal, s, j) <= 0.0:
+            if c < 0 or not _slot_engaged(master_elem_nodes, contact_force, contact_weights,
+                                          contact_normal, node_x, offset, n, s, j, c):
                 continue
             total += kp * dt * dt * _slot_inverse_mass(master_elem_nodes, contact_weights,
                                                        node_mass, m_s, s, j, c)
@@ -728,14 +730,30 @@ def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_v, node_mass, 
             if c < 0:
                 continue
             push = _slot_push(contact_force, contact_normal, s, j)
-            if push <= 0.0:
-                continue
-            u = _slot_velocity(master_elem_nodes, contact_weights, contact_normal, node_v, n,
-                               s, j, c)
-            # Δu_j = −a_j/(1 + A)·u on the slot's reduced mass m_j = k·Δt²/a_j
-            impulse = -kp * dt * dt / (1.0 + total) * u
-            if push * dt + impulse < 0.0:  # no pull between the plies
-                impulse = -push * dt
+            lam = slot_lambda[s, j]
+            if push > 0.0:
+                u = _slot_velocity(master_elem_nodes, contact_weights, contact_normal, node_v,
+                                   n, s, j, c)
+                # Δu_j = −a_j/(1 + A)·u on the slot's reduced mass m_j = k·Δt²/a_j; on a
+                # later sweep the residual of λ_j = −k·Δt²·u_j (λ_j the slot's impulse
+                # so far in this step, u_j with it)
+                impulse = (-kp * dt * dt * u - lam) / (1.0 + total)
+                if push * dt + lam + impulse < 0.0:  # no pull between the plies
+                    impulse = -push * dt - lam
+            else:
+                # the slot closes within this step: without a force at its start the
+                # explicit update lets the node in by p* (the penetration at the updated
+                # positions); the end-of-step force k·p_{n+1} with p_{n+1} = p* − Δt·Δu
+                # stops it there (else the next step's force k·p* would throw it back
+                # out at the speed it came in: an elastic bounce at any kΔt²/m)
+                p_end = _slot_penetration(master_elem_nodes, contact_weights, contact_normal,
+                                          node_x, offset, n, s, j, c)
+                impulse = (kp * dt * max(p_end, 0.0) - lam) / (1.0 + total)
+                if lam + impulse < 0.0:
+                    impulse = -lam
+                if impulse == 0.0:
+                    continue
+            slot_lambda[s, j] = lam + impulse
             slot_impulse[s, j, 0] = impulse * contact_normal[s, j, 0]
             slot_impulse[s, j, 1] = impulse * contact_normal[s, j, 1]
             slot_impulse[s, j, 2] = impulse * contact_normal[s, j, 2]
@@ -753,6 +771,44 @@ def _slot_push(contact_force, contact_normal, s, j):
 
 
 @njit(cache=True, inline="always")
+def _slot_normal_part(master_elem_nodes, contact_weights, contact_normal, node_q, n, s, j, c):
+    """n̂_j·(q_s − Σ_a w_a·q_a) of slot j of slave s (node n) for a nodal vector field
+    ``node_q`` [N, 3] (positions: the distance; velocities: the normal relative
+    velocity), with the slot's frozen weights and normal."""
+    qx = node_q[n, 0]
+    qy = node_q[n, 1]
+    qz = node_q[n, 2]
+    for a in range(4):
+        w = contact_weights[s, j, a]
+        i = master_elem_nodes[c, a]
+        qx -= w * node_q[i, 0]
+        qy -= w * node_q[i, 1]
+        qz -= w * node_q[i, 2]
+    return (qx * contact_normal[s, j, 0] + qy * contact_normal[s, j, 1]
+            + qz * contact_normal[s, j, 2])
+
+
+@njit(cache=True, inline="always")
+def _slot_penetration(master_elem_nodes, contact_weights, contact_normal, node_x, offset, n,
+                      s, j, c):
+    """Penetration offset − n̂_j·(x_s − Σ_a w_a·x_a) of slot j at the positions
+    ``node_x`` [m]."""
+    return offset - _slot_normal_part(master_elem_nodes, contact_weights, contact_normal,
+                                      node_x, n, s, j, c)
+
+
+@njit(cache=True, inline="always")
+def _slot_engaged(master_elem_nodes, contact_force, contact_weights, contact_normal, node_x,
+                  offset, n, s, j, c):
+    """Whether slot j takes part in the implicit correction: it pushed at the step's
+    start, or it penetrates at the updated positions."""
+    if _slot_push(contact_force, contact_normal, s, j) > 0.0:
+        return True
+    return _slot_penetration(master_elem_nodes, contact_weights, contact_normal, node_x,
+                             offset, n, s, j, c) > 0.0
+
+
+@njit(cache=True, inline="always")
 def _slot_inverse_mass(master_elem_nodes, contact_weights, node_mass, m_s, s, j, c):
     """1/m_j = 1/m_s + Σ_a w_a²/m_a of slot j [1/kg]."""
     inv = 1.0 / m_s
@@ -765,17 +821,8 @@ def _slot_inverse_mass(master_elem_nodes, contact_weights, node_mass, m_s, s, j,
 @njit(cache=True, inline="always")
 def _slot_velocity(master_elem_nodes, contact_weights, contact_normal, node_v, n, s, j, c):
     """Normal relative velocity n̂_j·(v_s − Σ_a w_a·v_a) of slot j [m/s]."""
-    vx = node_v[n, 0]
-    vy = node_v[n, 1]
-    vz = node_v[n, 2]
-    for a in range(4):
-        w = contact_weights[s, j, a]
-        i = master_elem_nodes[c, a]
-        vx -= w * node_v[i, 0]
-        vy -= w * node_v[i, 1]
-        vz -= w * node_v[i, 2]
-    return (vx * contact_normal[s, j, 0] + vy * contact_normal[s, j, 1]
-            + vz * contact_normal[s, j, 2])
+    return _slot_normal_part(master_elem_nodes, contact_weights, contact_normal, node_v, n,
+                             s, j, c)
 
 
 @njit(parallel=True, cache=True)

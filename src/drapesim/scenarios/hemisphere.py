@@ -181,6 +181,7 @@ class ToolContact(_ContactEnergies):
         self.penalty_energy = np.zeros(n)
         self.normal_stiffness = np.zeros(n)
         self.push = np.zeros(n)
+        self._lambda = np.zeros(n)
         self._tool_v = 0.0
         self._implicit = False
 
@@ -210,15 +211,19 @@ class ToolContact(_ContactEnergies):
                       self.tool_work, self.friction_loss, self.damping_loss,
                       self.penalty_energy, self.normal_stiffness, self.push)
 
-    def correct(self, solver) -> bool:
+    def correct(self, solver, sweep: int = 0) -> bool:
         """After the update: the normal contact made implicit where the penalty is
         stiffer than the step allows explicitly (kernels.contact.implicit_normal_correction);
-        nothing in the plain explicit scheme. True if it corrected (force_z changed)."""
+        nothing in the plain explicit scheme. True if it corrected (force_z changed).
+        ``sweep`` 0 starts the step's correction, later sweeps refine it."""
         if not self._implicit:
             return False
         s, m = solver.state, solver.model
+        if sweep == 0:
+            self._lambda[:] = 0.0
         implicit_normal_correction(self.normal, self.normal_stiffness, self.push, m.node_mass,
-                                   m.node_free, self._tool_v, solver.dt, s.node_x, s.node_v,
+                                   m.node_free, self._tool_v, solver.dt, self._lambda,
+                                   s.node_x, s.node_v,
                                    self.force_z, self.tool_work, s.node_ext_work)
         return True
 
@@ -278,10 +283,12 @@ class PlyPlyContact(_ContactEnergies):
         self._steps_since = self.search_interval
         self.neighbours = element_neighbours(self.master_elem_nodes)
         self.slot_impulse = np.zeros((ns, MAX_ACTIVE, 3))
+        self.slot_lambda = np.zeros((ns, MAX_ACTIVE))
         self.slave_impulse = np.zeros((ns, 3))
         self.node_impulse = np.zeros((self.node_count, 3))
         self._implicit = False
         self._alpha = 0.0
+        self._offset = 0.0
         self._penalty_dt = 0.0
 
     STATE = ("pair", "friction_force", "normal_force", "slave_force", "friction_loss",
@@ -311,6 +318,7 @@ class PlyPlyContact(_ContactEnergies):
         penalty_dt = self._penalty_dt = penalty_time_step_s(solver)
         self._implicit = penalty_dt < solver.dt
         self._alpha = alpha
+        self._offset = offset
         if self._implicit:
             # the explicit damper keeps the damping coefficient of a penalty taken at
             # the run's step (c ∝ √k): on the stiff one it would exceed its own
@@ -344,18 +352,22 @@ class PlyPlyContact(_ContactEnergies):
                        self.contact_force, self.contact_weights, numba.get_num_threads(),
                        s.node_ext_force)
 
-    def correct(self, solver) -> None:
+    def correct(self, solver, sweep: int = 0) -> None:
         """After the update: the normal penalty made implicit where it is stiffer than
         the step allows explicitly (kernels.plyply.plyply_implicit_impulses); nothing in
-        the plain explicit scheme."""
+        the plain explicit scheme. ``sweep`` 0 starts the step's correction, later
+        sweeps refine it."""
         if not self._implicit:
             return
         s, m = solver.state, solver.model
-        plyply_implicit_impulses(self.slave_nodes, self.master_elem_nodes, s.node_v,
-                                 m.node_mass, self._alpha, solver.dt,
+        if sweep == 0:
+            self.slot_lambda[:] = 0.0
+        plyply_implicit_impulses(self.slave_nodes, self.master_elem_nodes, s.node_x,
+                                 s.node_v, m.node_mass, self._offset, self._alpha, solver.dt,
                                  self._penalty_dt, self.contact_elems,
                                  self.contact_force, self.contact_weights,
-                                 self.contact_normal, self.slave_impulse, self.slot_impulse)
+                                 self.contact_normal, self.slot_lambda, self.slave_impulse,
+                                 self.slot_impulse)
         scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
                        self.master_node_hi, self.slave_impulse, self.contact_elems,
                        self.slot_impulse, self.contact_weights, numba.get_num_threads(),
@@ -383,6 +395,8 @@ class FormingStage:
     """α of the ply–ply penalty (None: ``alpha``, the tools')."""
     stick_alpha: float | None = None
     """α of the friction's stick springs, k = α·m/Δt² (None: that of the penalty)."""
+    implicit_sweeps: int = 3
+    """Gauss–Seidel sweeps over the implicit normal contacts per step."""
     platen_z_m: float = 0.0
     """Upper platen offset from its initial position [m]."""
     platen_v_m_per_s: float = 0.0
@@ -430,12 +444,14 @@ class FormingStage:
                        self.damping, self.stick_alpha)
 
     def after_advance(self, solver) -> None:
-        for pair in self.ply_pairs:  # one pass after the other: each damps what is left
-            pair.correct(solver)
-        self.punch.correct(solver)
-        self.lower.correct(solver)
-        if self.upper.correct(solver):
-            self._reaction_N = -float(np.sum(self.upper.force_z))
+        for sweep in range(self.implicit_sweeps):
+            # one contact after the other (Gauss–Seidel): each corrects what is left
+            for pair in self.ply_pairs:
+                pair.correct(solver, sweep)
+            self.punch.correct(solver, sweep)
+            self.lower.correct(solver, sweep)
+            if self.upper.correct(solver, sweep):
+                self._reaction_N = -float(np.sum(self.upper.force_z))
         dt = solver.dt
         t_n = solver.state.time_s - dt
         f_bh = self.blank_holder_force_N(t_n)
@@ -580,6 +596,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         platen_mass_kg=tools.blank_holder_mass_kg, contact_offset_m=0.5 * t,
         alpha=num.contact_penalty, damping=num.contact_damping,
         plyply_alpha=num.plyply_contact_penalty, stick_alpha=num.contact_stick_penalty,
+        implicit_sweeps=num.implicit_contact_sweeps,
         flange_damping_per_s=num.flange_damping_per_s, flange_radius_m=(
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet))
