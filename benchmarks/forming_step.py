@@ -53,7 +53,8 @@ def _apply_tools(solver, setup, t: float, args: tuple) -> None:
 
 def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None,
             geometry_every: int | None = None,
-            yarn_modulus_factor: float | None = None) -> dict:
+            yarn_modulus_factor: float | None = None,
+            implicit_contact_sweeps: int | None = None) -> dict:
     if checkpoint_dir is None:
         config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
         fabric = load_material("fcim359")
@@ -64,6 +65,9 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         config = with_overrides(config, **{"numerics.contact_geometry_every": geometry_every})
     if yarn_modulus_factor is not None:
         config = with_overrides(config, **{"numerics.yarn_modulus_factor": yarn_modulus_factor})
+    if implicit_contact_sweeps is not None:
+        config = with_overrides(config, **{"numerics.implicit_contact_sweeps":
+                                           implicit_contact_sweeps})
     setup = hemisphere.build(config, fabric)
     model, stage = setup.model, setup.stage
     solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
@@ -71,6 +75,9 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
     punch_mm = 0.0
     if checkpoint_dir is not None:
         arrays, meta = read_checkpoint(checkpoint_dir / "checkpoint.npz")
+        # another yarn modulus factor than the run's changes the step: the state is
+        # stepped on with it (a timing, not a continuation of the run)
+        meta["solver"]["dt"] = solver.dt
         hemisphere.restore_state(solver, setup, arrays, meta)
         punch_mm = float(meta["punch_mm"])
     for _ in range(100):  # compile and settle the contacts
@@ -114,6 +121,8 @@ def main() -> None:
                         help="numerics.contact_geometry_every (default: the config's)")
     parser.add_argument("--yarn-modulus-factor", type=float, default=None,
                         help="numerics.yarn_modulus_factor (default: the config's)")
+    parser.add_argument("--implicit-contact-sweeps", type=int, default=None,
+                        help="numerics.implicit_contact_sweeps (default: the config's)")
     args = parser.parse_args()
     print(machine_line(), f"numba threads {numba.get_num_threads()}")
     print("| element | punch | elements | membrane | tools | ply–ply | update | after update "
@@ -123,7 +132,7 @@ def main() -> None:
             else [(float(x), None) for x in args.sizes.split(",")])
     for size, checkpoint_dir in runs:
         r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every,
-                    args.yarn_modulus_factor)
+                    args.yarn_modulus_factor, args.implicit_contact_sweeps)
         ns = r["ns"]
         print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
               f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -16,11 +17,13 @@ from drapesim.kernels.plyply import (
     PATCH_WIDTH,
     _closest_on_element,
     _project,
+    build_reaction_lists,
     element_neighbours,
     master_patches,
     plyply_contact,
     plyply_contact_frozen,
     scatter_plyply,
+    scatter_plyply_lists,
 )
 from drapesim.materials import load_material
 from drapesim.tools import HoledPlaten
@@ -106,7 +109,7 @@ def _nodal_forces(elem, out, n):
     f = np.zeros((n, 3))
     f[4] = out["sf"][0]
     scatter_plyply(np.array([4]), elem, 0, 4, out["sf"] * 0.0, out["ce"], out["cf"],
-                   out["cw"], 2, f)
+                   out["cw"], f)
     return f
 
 
@@ -225,9 +228,9 @@ def test_plyply_force_is_gradient_of_penalty_energy(side):
     np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())
 
 
-def test_plyply_scatter_is_the_serial_sum_for_any_chunk_count():
-    # many slaves push the same master nodes; every split of the master nodes into
-    # per-thread ranges must add each node's reactions in slave order
+def test_plyply_scatter_is_the_serial_sum_for_any_thread_count():
+    # many slaves push the same master nodes; each master node must add its reactions in
+    # slave order, through its own list, on one thread and on two
     rng = np.random.default_rng(7)
     elem = _grid_elements(6) + 100  # master nodes 100..148, slaves 0..59
     slaves = np.arange(60)
@@ -242,10 +245,17 @@ def test_plyply_scatter_is_the_serial_sum_for_any_chunk_count():
             if ce[s, j] >= 0:
                 for a in range(4):
                     serial[elem[ce[s, j], a]] -= cw[s, j, a] * cf[s, j]
-    for chunks in (1, 2, 3, 7, 64):
-        f = np.zeros((149, 3))
-        scatter_plyply(slaves, elem, 100, 149, sf, ce, cf, cw, chunks, f)
-        assert np.array_equal(f, serial), chunks
+    start = np.zeros(50, dtype=np.int64)
+    entries = np.zeros(60 * MAX_ACTIVE * 4, dtype=np.int64)
+    assert build_reaction_lists(elem, 100, 149, ce, start, entries) == 4 * (ce >= 0).sum()
+    for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+        numba.set_num_threads(threads)
+        try:
+            f = np.zeros((149, 3))
+            scatter_plyply_lists(slaves, 100, start, entries, sf, cf, cw, f)
+        finally:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        assert np.array_equal(f, serial), threads
 
 
 def test_element_neighbours_of_a_grid():
@@ -282,7 +292,7 @@ def _grid_pair(x, slave_index, side=1.0, cells=2, start=0):
                    out["cf"], out["cw"], out["cn"], out["loss"], out["damp"], out["pen"])
     f = np.zeros((n, 3))
     scatter_plyply(np.array([slave_index]), elem, 0, int(elem.max()) + 1, out["sf"],
-                   out["ce"], out["cf"], out["cw"], 3, f)
+                   out["ce"], out["cf"], out["cw"], f)
     return out["pen"][0], f, int(out["pair"][0])
 
 

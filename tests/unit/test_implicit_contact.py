@@ -113,7 +113,7 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None, approach
                        state["ce"], state["cf"], state["cw"], state["cn"], state["loss"],
                        state["damp"], state["pen"])
         scatter_plyply(slave, elem, 0, n - 1, state["sf"], state["ce"], state["cf"],
-                       state["cw"], 2, ext)
+                       state["cw"], ext)
         ext[-1, 2] -= force_N
         ext[4, 2] += force_N  # the master node under the slave held by an opposite load
         v += dt * ext / mass[:, None]
@@ -126,7 +126,7 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None, approach
                                          PENALTY_DT, state["ce"], state["cf"], state["cw"],
                                          state["cn"], slot_lambda, slave_impulse, slot_impulse)
                 scatter_plyply(slave, elem, 0, n - 1, slave_impulse, state["ce"],
-                               slot_impulse, state["cw"], 2, node_impulse)
+                               slot_impulse, state["cw"], node_impulse)
                 apply_impulses(node_impulse, mass, free, dt, x, v)
             momentum.append((mass[:, None] * v).sum(axis=0) - before)
         speeds.append(v[-1, 2] - v[4, 2])

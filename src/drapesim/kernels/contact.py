@@ -164,8 +164,11 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
     damper integrated implicitly, so the penalty stays stable at any kΔt²/m (the
     explicit contact needs kΔt²/m ≪ 4) and its static force, hence the penetration,
     is that of k. It may not pull the node onto the tool (the total normal force stays
-    ≥ 0). The added force turns the normal force of the step's start into that of its
-    end, so it books no loss: the contact's stored energy accounts for its work to
+    ≥ 0). Sweeps: ``node_lambda`` [n] (N·s, zeroed before the first) holds the node's
+    correction impulse of the step so far, and each call corrects the residual of
+    λ = −k·Δt²·u (u with the impulses so far, from every contact): the first call is
+    the correction above. The added force turns the normal force of the step's start
+    into that of its end, so it books no loss: the contact's stored energy accounts for its work to
     first order, and what linearised backward Euler dissipates besides (second order
     in Δt·u) is the scheme's error, which the energy balance shows. Booked: its work on
     the tool in node_tool_work and on the node in node_ext_work (J, with the mean of the

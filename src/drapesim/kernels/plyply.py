@@ -12,7 +12,8 @@ neighbouring elements share their edges, so the surface has no holes a node coul
 through (element-wise plane patches would leave some at nodes).
 
 Race-free and independent of the thread count: the contact kernel writes per slave; the
-reactions are summed per master node in slave order (scatter_plyply).
+reactions are summed per master node in slave order, through per-node lists built once
+per geometry update (build_reaction_lists, scatter_plyply_lists).
 """
 
 from __future__ import annotations
@@ -643,43 +644,81 @@ def plyply_contact_frozen(slave_nodes, master_elem_nodes, node_x, node_v, node_m
                      damping_loss, penalty_energy)
 
 
-@njit(parallel=True, cache=True)
-def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_hi,
-                   slave_force, contact_elems, contact_force, contact_weights, chunks,
-                   node_ext_force):
-    """Add the slave forces and the master reactions (−w_a·f on node a of each element
-    pushing a slave) to ``node_ext_force`` [N, 3].
-
-    Many slaves load the same master node, so the reactions are not summed per slave in
-    parallel (a race) but per node: the master nodes, numbered master_node_lo to
-    master_node_hi − 1, are split into ``chunks`` ranges (one per thread:
-    numba.get_num_threads()), and each adds the reactions that fall into its range,
-    scanning the slaves in order. Every node's sum is therefore taken in slave order,
-    whatever the number of chunks or threads: the result is bitwise that of a serial
-    loop. Slave nodes are distinct, so their own forces are added in a plain parallel
-    loop."""
-    for s in prange(slave_nodes.shape[0]):
-        n = slave_nodes[s]
-        node_ext_force[n, 0] += slave_force[s, 0]
-        node_ext_force[n, 1] += slave_force[s, 1]
-        node_ext_force[n, 2] += slave_force[s, 2]
-    span = (master_node_hi - master_node_lo + chunks - 1) // chunks
-    for chunk in prange(chunks):
-        lo = master_node_lo + chunk * span
-        hi = min(lo + span, master_node_hi)
-        for s in range(slave_nodes.shape[0]):
+@njit(cache=True)
+def build_reaction_lists(master_elem_nodes, master_node_lo, master_node_hi, contact_elems,
+                         node_start, entries):
+    """For each master node, the (slave, slot, corner) triples that load it, in slave
+    order: the reactions of slot j of slave s go to node a of its element. Node
+    master_node_lo + i owns entries[node_start[i]:node_start[i + 1]], each encoded as
+    (s·MAX_ACTIVE + j)·4 + corner. node_start [master_node_hi − master_node_lo + 1] and
+    entries [S·MAX_ACTIVE·4] int64 (a counting sort, serial: run once per geometry
+    update, while the slots stay the same). Returns the number of entries."""
+    count = master_node_hi - master_node_lo
+    node_start[:] = 0
+    fill = np.zeros(count, dtype=np.int64)
+    for phase in range(2):  # count the entries per node, then place them
+        for s in range(contact_elems.shape[0]):
             for j in range(MAX_ACTIVE):
                 e = contact_elems[s, j]
                 if e < 0:
                     continue
                 for a in range(4):
-                    m = master_elem_nodes[e, a]
-                    if m < lo or m >= hi:
-                        continue
-                    w = contact_weights[s, j, a]
-                    node_ext_force[m, 0] -= w * contact_force[s, j, 0]
-                    node_ext_force[m, 1] -= w * contact_force[s, j, 1]
-                    node_ext_force[m, 2] -= w * contact_force[s, j, 2]
+                    i = master_elem_nodes[e, a] - master_node_lo
+                    if phase == 0:
+                        node_start[i + 1] += 1
+                    else:
+                        entries[fill[i]] = (s * MAX_ACTIVE + j) * 4 + a
+                        fill[i] += 1
+        if phase == 0:
+            for i in range(count):
+                node_start[i + 1] += node_start[i]
+            fill[:] = node_start[:count]
+    return node_start[count]
+
+
+@njit(parallel=True, cache=True)
+def scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entries, slave_force,
+                         contact_force, contact_weights, node_ext_force):
+    """Add the slave forces [s, 3] and the master reactions (−w_a·f on node a of each
+    element pushing a slave, f from ``contact_force`` [s, MAX_ACTIVE, 3]) to
+    ``node_ext_force`` [N, 3].
+
+    Many slaves load the same master node, so the reactions are not added per slave in
+    parallel (a race) but per master node, through the lists of build_reaction_lists:
+    each node sums its own entries in slave order, so every node's sum is that of a
+    serial loop over the slaves, bitwise, for any thread count. Slave nodes are
+    distinct, so their own forces are added in a plain parallel loop. (Before the
+    lists, each thread scanned every slave for the reactions in its range of nodes.)"""
+    for s in prange(slave_nodes.shape[0]):
+        n = slave_nodes[s]
+        node_ext_force[n, 0] += slave_force[s, 0]
+        node_ext_force[n, 1] += slave_force[s, 1]
+        node_ext_force[n, 2] += slave_force[s, 2]
+    for i in prange(node_start.shape[0] - 1):
+        m = master_node_lo + i
+        for k in range(node_start[i], node_start[i + 1]):
+            code = entries[k]
+            a = code % 4
+            slot = code // 4
+            j = slot % MAX_ACTIVE
+            s = slot // MAX_ACTIVE
+            w = contact_weights[s, j, a]
+            node_ext_force[m, 0] -= w * contact_force[s, j, 0]
+            node_ext_force[m, 1] -= w * contact_force[s, j, 1]
+            node_ext_force[m, 2] -= w * contact_force[s, j, 2]
+
+
+def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_hi,
+                   slave_force, contact_elems, contact_force, contact_weights,
+                   node_ext_force) -> None:
+    """build_reaction_lists, then scatter_plyply_lists: for a one-off scatter (a
+    contact keeps its lists from one geometry update to the next)."""
+    node_start = np.zeros(master_node_hi - master_node_lo + 1, dtype=np.int64)
+    entries = np.zeros(contact_elems.shape[0] * MAX_ACTIVE * 4, dtype=np.int64)
+    build_reaction_lists(master_elem_nodes, master_node_lo, master_node_hi, contact_elems,
+                         node_start, entries)
+    scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entries, slave_force,
+                         contact_force, contact_weights, node_ext_force)
 
 
 @njit(parallel=True, cache=True)
@@ -695,16 +734,27 @@ def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_x, node_v, nod
     slave's slots in contact. For one slot that is the force at the end of the step,
     f(x + Δt·v) ≈ f(x) − kΔt·u, solved exactly (stable at any kΔt²/m); the slots around
     a mesh node, which share the contact point, share the stiffness A. The impulse may
-    not pull the plies together (the slot's normal force with it stays ≥ 0).
+    not pull the plies together (the slot's normal force with it stays ≥ 0). A slot
+    open at the step's start that penetrates at the updated positions ``node_x``
+    (p* = ``offset`` − distance > 0) takes the end-of-step force k·p_{n+1} as well:
+    impulse k·Δt·p*/(1 + A), so the node stops where the explicit update let it in.
+
+    Sweeps (projected Gauss–Seidel over the contacts of a step): ``slot_lambda``
+    [s, MAX_ACTIVE] (N·s) holds each slot's impulse of the step so far (zero it before
+    the first sweep) and a sweep corrects the residual of λ_j = −k·Δt²·u_j (of
+    λ_j = k·Δt·p_j for a closing slot), u_j and p_j with the impulses so far; on the
+    first sweep that is the correction above, on one slave alone the first sweep is
+    already exact.
 
     The impulse turns the spring force of the step's start into that of its end, so
     it books no loss: the penalty energy ½·k·p² accounts for its work to first order,
     and what linearised backward Euler dissipates besides (second order in Δt·u) is
     the scheme's error, which the energy balance shows.
 
-    Outputs: slot_impulse [s, MAX_ACTIVE, 3] (on the slave from slot j; the master
-    nodes take −w_a of it) and slave_impulse [s, 3] (their sum), for scatter_plyply
-    and apply_impulses. Slot arrays as plyply_contact left them at this step."""
+    Outputs: slot_impulse [s, MAX_ACTIVE, 3] (this sweep's, on the slave from slot j;
+    the master nodes take −w_a of it) and slave_impulse [s, 3] (their sum), for
+    scatter_plyply_lists and apply_impulses. Slot arrays as plyply_contact left them
+    at this step."""
     for s in prange(slave_nodes.shape[0]):
         n = slave_nodes[s]
         slave_impulse[s, 0] = 0.0

@@ -30,13 +30,14 @@ from drapesim.kernels.plyply import (
     PATCH_WIDTH,
     apply_impulses,
     build_hash,
+    build_reaction_lists,
     element_neighbours,
     master_patches,
     pair_slaves,
     plyply_contact,
     plyply_contact_frozen,
     plyply_implicit_impulses,
-    scatter_plyply,
+    scatter_plyply_lists,
 )
 from drapesim.materials import Fabric
 from drapesim.mesh import square_ply_mesh
@@ -287,6 +288,10 @@ class PlyPlyContact(_ContactEnergies):
         self.slave_impulse = np.zeros((ns, 3))
         self.node_impulse = np.zeros((self.node_count, 3))
         self._implicit = False
+        self._lists_valid = False
+        self._node_start = np.zeros(self.master_node_hi - self.master_node_lo + 1,
+                                    dtype=np.int64)
+        self._entries = np.zeros(ns * MAX_ACTIVE * 4, dtype=np.int64)
         self._alpha = 0.0
         self._offset = 0.0
         self._penalty_dt = 0.0
@@ -337,6 +342,7 @@ class PlyPlyContact(_ContactEnergies):
                            self.contact_weights, self.contact_normal, self.friction_loss,
                            self.damping_loss, self.penalty_energy)
             self._since_geometry = 0
+            self._lists_valid = False  # the slots changed
         else:
             plyply_contact_frozen(self.slave_nodes, self.master_elem_nodes, s.node_x,
                                   s.node_v, m.node_mass, offset, alpha, stick, damping,
@@ -347,10 +353,20 @@ class PlyPlyContact(_ContactEnergies):
                                   self.damping_loss, self.penalty_energy)
         self._since_geometry += 1
         self._steps_since += 1
-        scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
-                       self.master_node_hi, self.slave_force, self.contact_elems,
-                       self.contact_force, self.contact_weights, numba.get_num_threads(),
-                       s.node_ext_force)
+        self._scatter(self.slave_force, self.contact_force, s.node_ext_force)
+
+    def _scatter(self, slave_force, slot_force, node_out) -> None:
+        """Slave forces (or impulses) [s, 3] and the master reactions of their slots
+        [s, MAX_ACTIVE, 3] added to node_out [n, 3] (kernels.plyply.scatter_plyply_lists,
+        with the lists rebuilt after the slots changed)."""
+        if not self._lists_valid:
+            build_reaction_lists(self.master_elem_nodes, self.master_node_lo,
+                                 self.master_node_hi, self.contact_elems, self._node_start,
+                                 self._entries)
+            self._lists_valid = True
+        scatter_plyply_lists(self.slave_nodes, self.master_node_lo, self._node_start,
+                             self._entries, slave_force, slot_force, self.contact_weights,
+                             node_out)
 
     def correct(self, solver, sweep: int = 0) -> None:
         """After the update: the normal penalty made implicit where it is stiffer than
@@ -368,10 +384,7 @@ class PlyPlyContact(_ContactEnergies):
                                  self.contact_force, self.contact_weights,
                                  self.contact_normal, self.slot_lambda, self.slave_impulse,
                                  self.slot_impulse)
-        scatter_plyply(self.slave_nodes, self.master_elem_nodes, self.master_node_lo,
-                       self.master_node_hi, self.slave_impulse, self.contact_elems,
-                       self.slot_impulse, self.contact_weights, numba.get_num_threads(),
-                       self.node_impulse)
+        self._scatter(self.slave_impulse, self.slot_impulse, self.node_impulse)
         apply_impulses(self.node_impulse, m.node_mass, m.node_free, solver.dt, s.node_x,
                        s.node_v)
 
@@ -505,6 +518,7 @@ class FormingStage:
                 key = f"{name}.since_geometry"
                 contact._since_geometry = (int(scalars[key]) if key in scalars
                                            else contact.geometry_every)
+                contact._lists_valid = False  # the slots came from the checkpoint
 
     def _contacts(self):
         yield "punch", self.punch
@@ -991,8 +1005,6 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     import sys
     import threading
     import time
-
-    import numba
 
     from drapesim.checkpoint import CHECKPOINT_NAME, write_checkpoint
     from drapesim.io.results import save_figure, write_json, write_text
