@@ -136,11 +136,13 @@ class NumericsSection(_Strict):
         "by the tension wave, grows by 1/√factor; the compressive stiffness κ·E·t and "
         "the hourglass stiffness stay the material's (at least the compression ratio κ; "
         "1 is the plain explicit reference), docs/decisions.md")
-    implicit_contact_sweeps: int = Field(
-        default=3, ge=1, le=20, description="with yarn stiffness scaling: Gauss–Seidel "
+    implicit_contact_sweeps: int | None = Field(
+        default=None, ge=1, le=20, description="with yarn stiffness scaling: Gauss–Seidel "
         "sweeps per step over the contacts whose normal penalty is taken implicitly "
         "(each ply–ply pass, then each tool); 1 corrects each contact once, more solve "
-        "the coupled backward-Euler step more closely, docs/decisions.md")
+        "the coupled backward-Euler step more closely; default: 1 for a yarn modulus "
+        "factor of 0.1 or more, 3 below (one sweep broke at the die edge at 0.01), "
+        "docs/decisions.md")
     contact_geometry_every: int = Field(
         default=10, ge=1, le=50, description="steps between the ply–ply contact's "
         "closest-point updates; in between, the contact points found last carry the "

@@ -246,13 +246,15 @@ def test_plyply_scatter_is_the_serial_sum_for_any_thread_count():
                 for a in range(4):
                     serial[elem[ce[s, j], a]] -= cw[s, j, a] * cf[s, j]
     start = np.zeros(50, dtype=np.int64)
-    entries = np.zeros(60 * MAX_ACTIVE * 4, dtype=np.int64)
-    assert build_reaction_lists(elem, 100, 149, ce, start, entries) == 4 * (ce >= 0).sum()
+    slot = np.zeros(60 * MAX_ACTIVE * 4, dtype=np.int64)
+    weight = np.zeros(slot.shape[0])
+    assert build_reaction_lists(elem, 100, 149, ce, cw, start, slot, weight) == 4 * (
+        ce >= 0).sum()
     for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
         numba.set_num_threads(threads)
         try:
             f = np.zeros((149, 3))
-            scatter_plyply_lists(slaves, 100, start, entries, sf, cf, cw, f)
+            scatter_plyply_lists(slaves, 100, start, slot, weight, sf, cf, f)
         finally:
             numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         assert np.array_equal(f, serial), threads

@@ -646,13 +646,14 @@ def plyply_contact_frozen(slave_nodes, master_elem_nodes, node_x, node_v, node_m
 
 @njit(cache=True)
 def build_reaction_lists(master_elem_nodes, master_node_lo, master_node_hi, contact_elems,
-                         node_start, entries):
-    """For each master node, the (slave, slot, corner) triples that load it, in slave
-    order: the reactions of slot j of slave s go to node a of its element. Node
-    master_node_lo + i owns entries[node_start[i]:node_start[i + 1]], each encoded as
-    (s·MAX_ACTIVE + j)·4 + corner. node_start [master_node_hi − master_node_lo + 1] and
-    entries [S·MAX_ACTIVE·4] int64 (a counting sort, serial: run once per geometry
-    update, while the slots stay the same). Returns the number of entries."""
+                         contact_weights, node_start, entry_slot, entry_weight):
+    """For each master node, the slots that load it, in slave order: slot j of slave s
+    puts −w_a of its force on node a of its element. Node master_node_lo + i owns the
+    entries node_start[i] to node_start[i + 1] − 1: entry_slot (s·MAX_ACTIVE + j,
+    int64) and entry_weight (w_a). node_start [master_node_hi − master_node_lo + 1];
+    entry_slot, entry_weight [S·MAX_ACTIVE·4]. A counting sort, serial: run once per
+    geometry update, while the slots and their weights stay the same. Returns the
+    number of entries."""
     count = master_node_hi - master_node_lo
     node_start[:] = 0
     fill = np.zeros(count, dtype=np.int64)
@@ -667,7 +668,8 @@ def build_reaction_lists(master_elem_nodes, master_node_lo, master_node_hi, cont
                     if phase == 0:
                         node_start[i + 1] += 1
                     else:
-                        entries[fill[i]] = (s * MAX_ACTIVE + j) * 4 + a
+                        entry_slot[fill[i]] = s * MAX_ACTIVE + j
+                        entry_weight[fill[i]] = contact_weights[s, j, a]
                         fill[i] += 1
         if phase == 0:
             for i in range(count):
@@ -677,10 +679,10 @@ def build_reaction_lists(master_elem_nodes, master_node_lo, master_node_hi, cont
 
 
 @njit(parallel=True, cache=True)
-def scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entries, slave_force,
-                         contact_force, contact_weights, node_ext_force):
+def scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entry_slot, entry_weight,
+                         slave_force, contact_force, node_ext_force):
     """Add the slave forces [s, 3] and the master reactions (−w_a·f on node a of each
-    element pushing a slave, f from ``contact_force`` [s, MAX_ACTIVE, 3]) to
+    element pushing a slave, f from ``contact_force`` [s, MAX_ACTIVE, 3], C order) to
     ``node_ext_force`` [N, 3].
 
     Many slaves load the same master node, so the reactions are not added per slave in
@@ -694,18 +696,15 @@ def scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entries, slave
         node_ext_force[n, 0] += slave_force[s, 0]
         node_ext_force[n, 1] += slave_force[s, 1]
         node_ext_force[n, 2] += slave_force[s, 2]
+    slot_force = contact_force.reshape((-1, 3))
     for i in prange(node_start.shape[0] - 1):
         m = master_node_lo + i
         for k in range(node_start[i], node_start[i + 1]):
-            code = entries[k]
-            a = code % 4
-            slot = code // 4
-            j = slot % MAX_ACTIVE
-            s = slot // MAX_ACTIVE
-            w = contact_weights[s, j, a]
-            node_ext_force[m, 0] -= w * contact_force[s, j, 0]
-            node_ext_force[m, 1] -= w * contact_force[s, j, 1]
-            node_ext_force[m, 2] -= w * contact_force[s, j, 2]
+            slot = entry_slot[k]
+            w = entry_weight[k]
+            node_ext_force[m, 0] -= w * slot_force[slot, 0]
+            node_ext_force[m, 1] -= w * slot_force[slot, 1]
+            node_ext_force[m, 2] -= w * slot_force[slot, 2]
 
 
 def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_hi,
@@ -714,11 +713,12 @@ def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_h
     """build_reaction_lists, then scatter_plyply_lists: for a one-off scatter (a
     contact keeps its lists from one geometry update to the next)."""
     node_start = np.zeros(master_node_hi - master_node_lo + 1, dtype=np.int64)
-    entries = np.zeros(contact_elems.shape[0] * MAX_ACTIVE * 4, dtype=np.int64)
+    entry_slot = np.zeros(contact_elems.shape[0] * MAX_ACTIVE * 4, dtype=np.int64)
+    entry_weight = np.zeros(entry_slot.shape[0])
     build_reaction_lists(master_elem_nodes, master_node_lo, master_node_hi, contact_elems,
-                         node_start, entries)
-    scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entries, slave_force,
-                         contact_force, contact_weights, node_ext_force)
+                         contact_weights, node_start, entry_slot, entry_weight)
+    scatter_plyply_lists(slave_nodes, master_node_lo, node_start, entry_slot, entry_weight,
+                         slave_force, contact_force, node_ext_force)
 
 
 @njit(parallel=True, cache=True)

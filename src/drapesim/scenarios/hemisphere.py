@@ -291,7 +291,8 @@ class PlyPlyContact(_ContactEnergies):
         self._lists_valid = False
         self._node_start = np.zeros(self.master_node_hi - self.master_node_lo + 1,
                                     dtype=np.int64)
-        self._entries = np.zeros(ns * MAX_ACTIVE * 4, dtype=np.int64)
+        self._entry_slot = np.zeros(ns * MAX_ACTIVE * 4, dtype=np.int64)
+        self._entry_weight = np.zeros(ns * MAX_ACTIVE * 4)
         self._alpha = 0.0
         self._offset = 0.0
         self._penalty_dt = 0.0
@@ -361,11 +362,12 @@ class PlyPlyContact(_ContactEnergies):
         with the lists rebuilt after the slots changed)."""
         if not self._lists_valid:
             build_reaction_lists(self.master_elem_nodes, self.master_node_lo,
-                                 self.master_node_hi, self.contact_elems, self._node_start,
-                                 self._entries)
+                                 self.master_node_hi, self.contact_elems,
+                                 self.contact_weights, self._node_start, self._entry_slot,
+                                 self._entry_weight)
             self._lists_valid = True
         scatter_plyply_lists(self.slave_nodes, self.master_node_lo, self._node_start,
-                             self._entries, slave_force, slot_force, self.contact_weights,
+                             self._entry_slot, self._entry_weight, slave_force, slot_force,
                              node_out)
 
     def correct(self, solver, sweep: int = 0) -> None:
@@ -408,8 +410,9 @@ class FormingStage:
     """α of the ply–ply penalty (None: ``alpha``, the tools')."""
     stick_alpha: float | None = None
     """α of the friction's stick springs, k = α·m/Δt² (None: that of the penalty)."""
-    implicit_sweeps: int = 3
-    """Gauss–Seidel sweeps over the implicit normal contacts per step."""
+    implicit_sweeps: int = 1
+    """Gauss–Seidel sweeps over the implicit normal contacts per step (implicit_sweeps
+    picks it from the configuration)."""
     platen_z_m: float = 0.0
     """Upper platen offset from its initial position [m]."""
     platen_v_m_per_s: float = 0.0
@@ -610,7 +613,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         platen_mass_kg=tools.blank_holder_mass_kg, contact_offset_m=0.5 * t,
         alpha=num.contact_penalty, damping=num.contact_damping,
         plyply_alpha=num.plyply_contact_penalty, stick_alpha=num.contact_stick_penalty,
-        implicit_sweeps=num.implicit_contact_sweeps,
+        implicit_sweeps=implicit_sweeps(num),
         flange_damping_per_s=num.flange_damping_per_s, flange_radius_m=(
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet))
@@ -655,6 +658,19 @@ doubled (docs/validation.md)."""
 
 LEGACY_PUNCH_TIME_S = 0.14
 """The default punch phase (50 mm) of the runs whose config.toml did not write it."""
+
+
+IMPLICIT_SWEEPS_BELOW_0_1 = 3
+"""Gauss–Seidel sweeps of the implicit contact by default for a yarn modulus factor
+below 0.1 (at 0.1 and above one sweep is stable and cheaper: docs/decisions.md)."""
+
+
+def implicit_sweeps(numerics) -> int:
+    """Sweeps of the implicit normal contact per step: the configured number, else
+    1 for a yarn modulus factor of 0.1 or more and IMPLICIT_SWEEPS_BELOW_0_1 below."""
+    if numerics.implicit_contact_sweeps is not None:
+        return numerics.implicit_contact_sweeps
+    return 1 if numerics.yarn_modulus_factor >= 0.1 else IMPLICIT_SWEEPS_BELOW_0_1
 
 
 def default_punch_time_s(config: FormConfig) -> float:
@@ -727,13 +743,18 @@ def render_run_inputs(config: FormConfig, fabric: Fabric) -> tuple[str, str]:
 
 def resolved_config(config: FormConfig) -> FormConfig:
     """``config`` with the defaults that are computed from other keys written out (the
-    punch time), so that the rendered file reruns the same case under later defaults."""
+    punch time, the implicit contact's sweeps), so that the rendered file reruns the
+    same case under later defaults."""
     from drapesim.config import with_overrides
 
-    if config.process.punch_time_ms is not None:
-        return config
-    return with_overrides(config, **{
-        "process.punch_time_ms": default_punch_time_s(config) * 1e3})
+    computed = {}
+    if config.process.punch_time_ms is None:
+        computed["process.punch_time_ms"] = default_punch_time_s(config) * 1e3
+    if (config.numerics.implicit_contact_sweeps is None
+            and config.numerics.yarn_modulus_factor != 1.0):
+        # (the plain scheme has no implicit contact: nothing to write)
+        computed["numerics.implicit_contact_sweeps"] = implicit_sweeps(config.numerics)
+    return with_overrides(config, **computed) if computed else config
 
 
 LEGACY_DEFAULTS = {
@@ -742,6 +763,7 @@ LEGACY_DEFAULTS = {
     ("numerics", "flange_damping_per_s"): lambda raw: 0.0,
     ("tools", "fabric_compaction"): lambda raw: False,
     ("numerics", "contact_geometry_every"): lambda raw: 1,
+    ("numerics", "implicit_contact_sweeps"): lambda raw: 1,
 }
 """What runs used before config.toml named these keys: a resolved config.toml without
 one resumes with this value, not with today's default."""
