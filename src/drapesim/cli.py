@@ -358,6 +358,7 @@ def picture_frame(
     """
     from drapesim.io.outdir import PICTURE_FRAME_RESULTS, owned_out_dir
     from drapesim.materials import load_material
+    from drapesim.model import check_yarn_modulus_factor
     from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import picture_frame as pf
     from drapesim.solver import SimulationUnstable
@@ -368,10 +369,8 @@ def picture_frame(
     fabric = load_material(material)
     if not element_size > 0:
         raise InputError(f"--element-size must be positive (got {element_size:g})")
-    if not fabric.compression_ratio <= yarn_modulus_factor <= 1.0:
-        raise InputError(f"--yarn-modulus-factor must lie in [{fabric.compression_ratio:g}, 1] "
-                         "(the material's compression ratio up to 1; got "
-                         f"{yarn_modulus_factor:g})")
+    # before the output folder is touched (the model checks it again when it is built)
+    check_yarn_modulus_factor(fabric, yarn_modulus_factor, "--yarn-modulus-factor")
     elements = pf.element_count_bound(element_size)
     check_memory(elements, element_size, force=force)
     try:

@@ -194,6 +194,18 @@ def element_critical_steps(geom: ElementGeometry, yarn_weight: np.ndarray,
     return 2.0 / np.sqrt(omega2)
 
 
+def check_yarn_modulus_factor(fabric: Fabric, factor: float, field: str) -> None:
+    """InputError naming ``field`` unless the yarn stiffness scaling ``factor`` lies in
+    [κ, 1], κ the material's compression ratio: below it the yarns would be stiffer in
+    compression than in tension."""
+    kappa = fabric.compression_ratio
+    if not (kappa <= factor <= 1.0 and factor > 0.0):
+        raise InputError(f"the yarn modulus factor must lie in [{kappa:g}, 1] (the "
+                         "material's compression ratio up to 1: the tensile stiffness "
+                         f"may not fall below the compressive one; got {factor:g})",
+                         field=field)
+
+
 def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
                 prescribed_nodes: np.ndarray | None = None,
                 hourglass_coefficient: float = DEFAULT_HOURGLASS_COEFFICIENT,
@@ -236,12 +248,7 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     elem_ply = np.concatenate([np.full(m.element_count, k, dtype=np.int64)
                                for k, m in enumerate(meshes)])
     geom = element_geometry(node_X, elem_nodes, elem_G)
-    kappa = fabric.compression_ratio
-    if not (kappa <= yarn_modulus_factor <= 1.0 and yarn_modulus_factor > 0.0):
-        raise InputError(f"the yarn modulus factor must lie in [{kappa:g}, 1] (the "
-                         "material's compression ratio up to 1: the tensile stiffness "
-                         f"may not fall below the compressive one; got {yarn_modulus_factor:g})",
-                         field="numerics.yarn_modulus_factor")
+    check_yarn_modulus_factor(fabric, yarn_modulus_factor, "numerics.yarn_modulus_factor")
     # the hourglass stiffness is the material's: scaling E·t must not soften it
     hg_k = (hourglass_coefficient * fabric.tension_stiffness_N_per_m * geom.elem_area0
             * geom.elem_grad_sq)

@@ -168,12 +168,12 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
     correction impulse of the step so far, and each call corrects the residual of
     λ = −k·Δt²·u (u with the impulses so far, from every contact): the first call is
     the correction above. The added force turns the normal force of the step's start
-    into that of its end, so it books no loss: the contact's stored energy accounts for its work to
-    first order, and what linearised backward Euler dissipates besides (second order
-    in Δt·u) is the scheme's error, which the energy balance shows. Booked: its work on
-    the tool in node_tool_work and on the node in node_ext_work (J, with the mean of the
-    old and new velocities, as the update books the explicit forces); its z-component is
-    added to node_tool_force_z (N). normal [n, 3], node_push [n] (N) and
+    into that of its end, so it books no loss: the contact's stored energy accounts for
+    its work to first order, and what linearised backward Euler dissipates besides
+    (second order in Δt·u) is the scheme's error, which the energy balance shows.
+    Booked: its work on the tool in node_tool_work and on the node in node_ext_work (J,
+    with the mean of the old and new velocities, as the update books the explicit
+    forces); its z-component is added to node_tool_force_z (N). normal [n, 3], node_push [n] (N) and
     node_normal_stiffness [n] (N/m) from rigid_contact; node_x, node_v [n, 3] updated.
     """
     for i in prange(normal.shape[0]):

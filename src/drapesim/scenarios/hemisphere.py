@@ -460,14 +460,16 @@ class FormingStage:
                        self.damping, self.stick_alpha)
 
     def after_advance(self, solver) -> None:
+        upper_corrected = False
         for sweep in range(self.implicit_sweeps):
             # one contact after the other (Gauss–Seidel): each corrects what is left
             for pair in self.ply_pairs:
                 pair.correct(solver, sweep)
             self.punch.correct(solver, sweep)
             self.lower.correct(solver, sweep)
-            if self.upper.correct(solver, sweep):
-                self._reaction_N = -float(np.sum(self.upper.force_z))
+            upper_corrected = self.upper.correct(solver, sweep)
+        if upper_corrected:  # the platen's reaction after the last sweep
+            self._reaction_N = -float(np.sum(self.upper.force_z))
         dt = solver.dt
         t_n = solver.state.time_s - dt
         f_bh = self.blank_holder_force_N(t_n)
