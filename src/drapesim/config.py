@@ -30,12 +30,22 @@ class ToolsSection(_Strict):
         default=True, description="the tools press the fabric through its own "
         "compaction law (the material's [compaction]); false, or a material without "
         "one: a stiff penalty at half the ply thickness")
+    compaction_areal_density: bool = Field(
+        default=False, description="the compaction law follows the fabric's areal "
+        "density: where the ply is sheared or its yarns are compressed (current over "
+        "reference area J < 1) it holds 1/J times the fibres per area, so it is thicker "
+        "at a given pressure and takes more of the blank-holder force; the conjugate "
+        "in-plane force is applied (docs/model.md)")
 
 
 class ProcessSection(_Strict):
     punch_stroke_mm: float = Field(default=50.0, gt=0.0, le=1000.0)
     frames_mm: list[float] = Field(default_factory=lambda: [10.0, 30.0, 50.0], min_length=1)
     friction_tool_fabric: float = Field(default=0.23, ge=0.0, le=2.0)
+    friction_punch_fabric: float | None = Field(
+        default=None, ge=0.0, le=2.0, description="friction coefficient between the "
+        "punch and the fabric where it differs from the platens' (default: "
+        "friction_tool_fabric, the source's one value for every tool)")
     friction_fabric_fabric: float = Field(default=0.36, ge=0.0, le=2.0)
     blank_holder_force: list[Annotated[list[float], Field(min_length=2, max_length=2)]] = \
         Field(default_factory=lambda: [[0.0, 1200.0], [50.0, 600.0]], min_length=1,

@@ -41,9 +41,10 @@ def _press_on_platen(steps, implicit, force_N=1.0):
     for _ in range(steps):
         ext[:] = 0.0
         platen.distance(x, 0.0, d, nrm)
-        rigid_contact(d, nrm, v, np.full(1, MASS), np.zeros(1), np.zeros(1),
+        rigid_contact(d, nrm, v, np.full(1, MASS), np.zeros(1), np.zeros(1), np.ones(1),
                       np.ones(1, np.uint8), offset, np.zeros(5), ALPHA, ALPHA, 0.0, 0.0, 0.0,
-                      dt, PENALTY_DT, 0.5, ff, fn, ext, fz, work, loss, damp, pen, stiff, push)
+                      dt, PENALTY_DT, 0.5, ff, fn, ext, fz, work, loss, damp, pen, stiff, push,
+                      np.zeros(1))
         v[0, 2] += dt * (ext[0, 2] - force_N) / MASS
         x[0, 2] += dt * v[0, 2]
         if implicit:

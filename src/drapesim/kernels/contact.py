@@ -33,6 +33,7 @@ import math
 from numba import njit, prange
 
 from drapesim.kernels.integrate import kick_node
+from drapesim.kernels.membrane import yarn_vectors
 
 COMPACTION_FREE_THICKNESS = 0
 COMPACTION_FIBRE_THICKNESS = 1
@@ -204,19 +205,25 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
 
 @njit(parallel=True, cache=True)
 def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thickness,
-                  node_free, offset, compaction, penalty_alpha, stick_alpha,
+                  node_area_ratio, node_free, offset, compaction, penalty_alpha, stick_alpha,
                   damping_ratio, friction_coefficient, tool_velocity_z, dt, penalty_dt,
                   max_damping_rate,
                   node_friction_force, node_normal_force, node_ext_force, node_tool_force_z,
                   node_tool_work, node_friction_loss, node_damping_loss, node_penalty_energy,
-                  node_normal_stiffness, node_push):
+                  node_normal_stiffness, node_push, node_energy_slope):
     """Add the contact forces of one tool to ``node_ext_force`` [n, 3] (N).
 
     distance [n] (m), normal [n, 3]: from the tool's distance kernel. node_v [n, 3]:
     half-step velocities (m/s). node_area [n]: reference area per node (m²) and
     node_cap_thickness [n] (m, compaction_cap_thicknesses for this α and Δt), read with
     a compaction law; compaction [5]: the law (free thickness 0: penalty contact with
-    ``offset``, m). tool_velocity_z: the tool's velocity along +z (m/s).
+    ``offset``, m). node_area_ratio [n]: the node's current over reference area J
+    (node_area_ratios; ones keep the reference areal density): the ply's fibres per
+    area are 1/J times the reference, so at thickness h its fibre volume fraction is
+    that of J·h in the law, and the compaction energy E(d, J) = E₀(J·d) with E₀ the
+    reference one: force J·f₀(J·d), stiffness J²·k₀(J·d); its slope ∂E/∂J = −d·f₀ goes
+    to ``node_energy_slope`` [n] (J) for areal_density_forces (0 out of contact and
+    with the penalty). tool_velocity_z: the tool's velocity along +z (m/s).
     State per node: node_friction_force [n, 3] (N, the tangential force of the previous
     step). Outputs per node: node_normal_force [n] (N, for pressure maps),
     node_tool_force_z [n] (N, z-component of the force this tool puts on the node, for
@@ -232,7 +239,9 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
     compliant = compaction[COMPACTION_FREE_THICKNESS] > 0.0
     reach = 0.5 * compaction[COMPACTION_FREE_THICKNESS] if compliant else offset
     for i in prange(distance.shape[0]):
-        g = distance[i] - reach
+        ratio = node_area_ratio[i] if compliant else 1.0
+        g = ratio * distance[i] - reach
+        node_energy_slope[i] = 0.0
         if g >= 0.0 or node_free[i] == 0:
             node_friction_force[i, 0] = 0.0
             node_friction_force[i, 1] = 0.0
@@ -256,7 +265,10 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
         rvn = rvx * nx + rvy * ny + rvz * nz
         if compliant:
             fn, k_normal, e_normal = compaction_normal_capped(
-                distance[i], node_area[i], node_cap_thickness[i], k, compaction)
+                ratio * distance[i], node_area[i], node_cap_thickness[i], k, compaction)
+            node_energy_slope[i] = -distance[i] * fn
+            fn *= ratio
+            k_normal *= ratio * ratio
         else:
             fn = -k * g
             k_normal = k
@@ -288,3 +300,81 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
         node_tool_force_z[i] = fnz + fz
         node_damping_loss[i] += -fd * rvn * dt
         node_tool_work[i] += (fnz + fz) * tool_velocity_z * dt
+
+
+@njit(parallel=True, cache=True)
+def element_area_ratios(node_x, elem_nodes, elem_dNdG, out_ratio, out_gradient):
+    """Current over reference area J = |a₁ × a₂| of every element [m] (one-point F,
+    a_i = Σ_a ∂N_a/∂G_i·x_a; J = λ₁·λ₂·cos γ) and its gradient with respect to a₁
+    and a₂, ``out_gradient`` [m, 2, 3]: ∂J/∂a₁ = a₂ × ĉ, ∂J/∂a₂ = ĉ × a₁ with ĉ the
+    unit normal a₁ × a₂/J. The fabric's areal density is ρ_A/J."""
+    for e in prange(elem_nodes.shape[0]):
+        a1x, a1y, a1z, a2x, a2y, a2z = yarn_vectors(node_x, elem_nodes, elem_dNdG, e)
+        cx = a1y * a2z - a1z * a2y
+        cy = a1z * a2x - a1x * a2z
+        cz = a1x * a2y - a1y * a2x
+        j = math.sqrt(cx * cx + cy * cy + cz * cz)
+        out_ratio[e] = j
+        if j > 0.0:
+            cx /= j
+            cy /= j
+            cz /= j
+        out_gradient[e, 0, 0] = a2y * cz - a2z * cy
+        out_gradient[e, 0, 1] = a2z * cx - a2x * cz
+        out_gradient[e, 0, 2] = a2x * cy - a2y * cx
+        out_gradient[e, 1, 0] = cy * a1z - cz * a1y
+        out_gradient[e, 1, 1] = cz * a1x - cx * a1z
+        out_gradient[e, 1, 2] = cx * a1y - cy * a1x
+
+
+@njit(parallel=True, cache=True)
+def node_area_ratios(elem_ratio, elem_area0, node_corner_ptr, node_corner_index, out):
+    """J of every node [n]: the mean of its elements' J weighted by their reference
+    areas (node → corner lists of model.node_corner_lists, corner c of element c // 4)."""
+    for i in prange(out.shape[0]):
+        num = 0.0
+        den = 0.0
+        for k in range(node_corner_ptr[i], node_corner_ptr[i + 1]):
+            e = node_corner_index[k] // 4
+            num += elem_area0[e] * elem_ratio[e]
+            den += elem_area0[e]
+        out[i] = num / den if den > 0.0 else 1.0
+
+
+@njit(parallel=True, cache=True)
+def areal_density_forces(node_energy_slope, elem_nodes, elem_area0, elem_dNdG,
+                         elem_gradient, node_area_weight, node_corner_ptr,
+                         node_corner_index, corner_force, node_ext_force):
+    """The in-plane forces of the compaction energy's dependence on the areal density
+    [N], added to ``node_ext_force`` [n, 3]: with E_a(d_a, J_a) per node and J_a the
+    area-weighted mean of its elements' J (node_area_ratios), f_b = −Σ_e σ_e·∂J_e/∂x_b,
+    σ_e = Σ_{a∈e} (∂E_a/∂J_a)·A_e/W_a (W_a the node's Σ A_e, ``node_area_weight``).
+    ``node_energy_slope`` [n] holds ∂E/∂J (J), ``elem_gradient`` [m, 2, 3] the
+    ∂J/∂a_i of element_area_ratios, ``corner_force`` [m, 4, 3] is scratch. The
+    forces are the exact gradient of Σ E_a through J, so the account stays closed;
+    they spread the fabric where it is compacted (∂E/∂J < 0)."""
+    for e in prange(elem_nodes.shape[0]):
+        sigma = 0.0
+        for a in range(4):
+            n = elem_nodes[e, a]
+            s = node_energy_slope[n]
+            if s != 0.0:
+                sigma += s * elem_area0[e] / node_area_weight[n]
+        for a in range(4):
+            g1 = elem_dNdG[e, 0, a]
+            g2 = elem_dNdG[e, 1, a]
+            for c in range(3):
+                corner_force[e, a, c] = -sigma * (elem_gradient[e, 0, c] * g1
+                                                  + elem_gradient[e, 1, c] * g2)
+    for i in prange(node_ext_force.shape[0]):
+        fx = fy = fz = 0.0
+        for k in range(node_corner_ptr[i], node_corner_ptr[i + 1]):
+            c = node_corner_index[k]
+            e = c // 4
+            a = c - 4 * e
+            fx += corner_force[e, a, 0]
+            fy += corner_force[e, a, 1]
+            fz += corner_force[e, a, 2]
+        node_ext_force[i, 0] += fx
+        node_ext_force[i, 1] += fy
+        node_ext_force[i, 2] += fz

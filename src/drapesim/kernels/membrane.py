@@ -258,6 +258,25 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
         corner_force[e, 3, 2] = d13 * w1z + d23 * w2z + h3 * qz
 
 
+@njit(cache=True, inline="always")
+def yarn_vectors(node_x, elem_nodes, elem_dNdG, e):
+    """The current yarn vectors a_i = F·G_i = Σ_a ∂N_a/∂G_i·x_a of element e at its
+    centre (one-point rule): (a1x, a1y, a1z, a2x, a2y, a2z)."""
+    a1x = a1y = a1z = a2x = a2y = a2z = 0.0
+    for a in range(4):
+        n = elem_nodes[e, a]
+        x = node_x[n, 0]
+        y = node_x[n, 1]
+        z = node_x[n, 2]
+        a1x += elem_dNdG[e, 0, a] * x
+        a1y += elem_dNdG[e, 0, a] * y
+        a1z += elem_dNdG[e, 0, a] * z
+        a2x += elem_dNdG[e, 1, a] * x
+        a2y += elem_dNdG[e, 1, a] * y
+        a2z += elem_dNdG[e, 1, a] * z
+    return a1x, a1y, a1z, a2x, a2y, a2z
+
+
 @njit(parallel=True, cache=True)
 def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                    elem_hg_stiffness, elem_yarn_weight, elem_shear_weight, elem_gamma_max,
@@ -272,22 +291,13 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
     out_hourglass [m] J (½·k·(|q_t|² + β·s²)).
     """
     for e in prange(elem_nodes.shape[0]):
-        a1x = a1y = a1z = a2x = a2y = a2z = 0.0
+        a1x, a1y, a1z, a2x, a2y, a2z = yarn_vectors(node_x, elem_nodes, elem_dNdG, e)
         qx = qy = qz = 0.0
         for a in range(4):
             n = elem_nodes[e, a]
-            x = node_x[n, 0]
-            y = node_x[n, 1]
-            z = node_x[n, 2]
-            a1x += elem_dNdG[e, 0, a] * x
-            a1y += elem_dNdG[e, 0, a] * y
-            a1z += elem_dNdG[e, 0, a] * z
-            a2x += elem_dNdG[e, 1, a] * x
-            a2y += elem_dNdG[e, 1, a] * y
-            a2z += elem_dNdG[e, 1, a] * z
-            qx += elem_hg_vector[e, a] * x
-            qy += elem_hg_vector[e, a] * y
-            qz += elem_hg_vector[e, a] * z
+            qx += elem_hg_vector[e, a] * node_x[n, 0]
+            qy += elem_hg_vector[e, a] * node_x[n, 1]
+            qz += elem_hg_vector[e, a] * node_x[n, 2]
         l1 = math.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
         l2 = math.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
         out_dirs[e, 0, 0] = a1x / l1

@@ -20,8 +20,11 @@ from drapesim.amplitudes import GeometricRamp, smooth_step
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
 from drapesim.kernels.contact import (
+    areal_density_forces,
     compaction_cap_thicknesses,
+    element_area_ratios,
     implicit_normal_correction,
+    node_area_ratios,
     rigid_contact,
 )
 from drapesim.kernels.integrate import flange_damping_forces, flange_damping_loss
@@ -182,6 +185,9 @@ class ToolContact(_ContactEnergies):
         self.penalty_energy = np.zeros(n)
         self.normal_stiffness = np.zeros(n)
         self.push = np.zeros(n)
+        self.energy_slope = np.zeros(n)
+        # J per node (FormingStage shares its array when the areal density is followed)
+        self.node_area_ratio = np.ones(n)
         self._lambda = np.zeros(n)
         self._tool_v = 0.0
         self._implicit = False
@@ -204,13 +210,15 @@ class ToolContact(_ContactEnergies):
         self.tool.distance(s.node_x, offset_m, self.distance, self.normal)
         self._tool_v = velocity_m_per_s
         rigid_contact(self.distance, self.normal, s.node_v, m.node_mass, self.node_area_m2,
-                      self._cap_thickness, m.node_free, offset, self.compaction, alpha,
+                      self._cap_thickness, self.node_area_ratio, m.node_free, offset,
+                      self.compaction, alpha,
                       alpha if stick_alpha is None else stick_alpha, damping, self.friction,
                       velocity_m_per_s, solver.dt, penalty_dt,
                       IMPLICIT_DAMPING_RATE if self._implicit else math.inf,
                       self.friction_force, self.normal_force, s.node_ext_force, self.force_z,
                       self.tool_work, self.friction_loss, self.damping_loss,
-                      self.penalty_energy, self.normal_stiffness, self.push)
+                      self.penalty_energy, self.normal_stiffness, self.push,
+                      self.energy_slope)
 
     def correct(self, solver, sweep: int = 0) -> bool:
         """After the update: the normal contact made implicit where the penalty is
@@ -426,6 +434,10 @@ class FormingStage:
     """Radius [m] beyond which a node lies under the flat of the blank holder (hole
     radius + edge radius): the region the damping acts on."""
     _damping_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    areal_density: bool = False
+    """The compaction follows the areal density (config tools.compaction_areal_density):
+    node J computed at every step, shared with the tools, and the in-plane forces of
+    the energy's J-dependence applied."""
     """Flange damping force per node [n, 3] (N) of the current step (sized in build)."""
 
     def blank_holder_force_N(self, t: float) -> float:
@@ -438,12 +450,7 @@ class FormingStage:
         return -float(np.sum(self.punch.force_z))
 
     def apply_forces(self, solver) -> None:
-        t = solver.state.time_s
-        args = (self.contact_offset_m, self.alpha, self.damping, self.stick_alpha)
-        self.punch.apply(solver, -self.motion.offset_m(t),
-                         -self.motion.velocity_m_per_s(t), *args)
-        self.lower.apply(solver, 0.0, 0.0, *args)
-        self.upper.apply(solver, self.platen_z_m, self.platen_v_m_per_s, *args)
+        self.apply_tools(solver)
         self.apply_plyply(solver)
         self._reaction_N = -float(np.sum(self.upper.force_z))
         if self.flange_damping_per_s > 0.0:
@@ -451,6 +458,28 @@ class FormingStage:
             flange_damping_forces(m.node_mass, m.node_free, s.node_x, s.node_v,
                                   self.flange_damping_per_s, self.flange_radius_m,
                                   self._damping_force, s.node_ext_force)
+
+    def apply_tools(self, solver) -> None:
+        """The three tools' contact forces (with the areal density's in-plane forces)."""
+        t = solver.state.time_s
+        m, s = solver.model, solver.state
+        if self.areal_density:
+            element_area_ratios(s.node_x, m.elem_nodes, m.elem_dNdG, self._elem_ratio,
+                                self._elem_ratio_gradient)
+            node_area_ratios(self._elem_ratio, m.elem_area0, m.node_corner_ptr,
+                             m.node_corner_index, self.punch.node_area_ratio)
+        args = (self.contact_offset_m, self.alpha, self.damping, self.stick_alpha)
+        self.punch.apply(solver, -self.motion.offset_m(t),
+                         -self.motion.velocity_m_per_s(t), *args)
+        self.lower.apply(solver, 0.0, 0.0, *args)
+        self.upper.apply(solver, self.platen_z_m, self.platen_v_m_per_s, *args)
+        if self.areal_density:
+            np.add(self.punch.energy_slope, self.lower.energy_slope, out=self._slope)
+            self._slope += self.upper.energy_slope
+            areal_density_forces(self._slope, m.elem_nodes, m.elem_area0, m.elem_dNdG,
+                                 self._elem_ratio_gradient, self._node_area_weight,
+                                 m.node_corner_ptr, m.node_corner_index,
+                                 self._corner_scratch, s.node_ext_force)
 
     def apply_plyply(self, solver) -> None:
         """Contact between neighbouring plies (both ways)."""
@@ -605,11 +634,14 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                             weights=np.repeat(0.25 * model.elem_area0, 4), minlength=n)
     law = compaction.kernel_args() if compaction is not None else np.zeros(5)
 
-    def tool_contact(tool):
-        return ToolContact(tool, mu_tool, n, node_area_m2=node_area, compaction=law)
+    mu_punch = config.process.friction_punch_fabric
+    mu_punch = mu_tool if mu_punch is None else mu_punch
+
+    def tool_contact(tool, mu=mu_tool):
+        return ToolContact(tool, mu, n, node_area_m2=node_area, compaction=law)
 
     stage = FormingStage(
-        punch=tool_contact(punch), lower=tool_contact(lower),
+        punch=tool_contact(punch, mu_punch), lower=tool_contact(lower),
         upper=tool_contact(upper), motion=motion,
         bhf_punch_m=table[:, 0] * 1e-3, bhf_force_N=table[:, 1],
         platen_mass_kg=tools.blank_holder_mass_kg, contact_offset_m=0.5 * t,
@@ -620,6 +652,16 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet))
     stage._damping_force = np.zeros((n, 3))
+    if tools.compaction_areal_density and compaction is not None:
+        stage.areal_density = True
+        ratio = np.ones(n)
+        for contact in (stage.punch, stage.lower, stage.upper):
+            contact.node_area_ratio = ratio  # one array, written once a step
+        stage._elem_ratio = np.ones(model.element_count)
+        stage._elem_ratio_gradient = np.zeros((model.element_count, 2, 3))
+        stage._corner_scratch = np.zeros((model.element_count, 4, 3))
+        stage._node_area_weight = 4.0 * node_area
+        stage._slope = np.zeros(n)
     if num.flange_damping_per_s * model.time_step_s > 0.1:
         raise InputError(f"flange damping of {num.flange_damping_per_s:g} /s is too strong for "
                          f"the time step of {model.time_step_s * 1e6:.3g} µs: keep "
