@@ -140,12 +140,15 @@ class NumericsSection(_Strict):
         default=None, gt=0.0, description="radius from the press axis beyond which the "
         "flange damping acts; default: the hole radius plus the hole edge radius")
     mass_scaling_time_step_us: float | None = Field(default=None, gt=0.0)
-    yarn_modulus_factor: float = Field(
-        default=1.0, gt=0.0, le=1.0, description="yarn stiffness scaling: the yarns' "
+    yarn_modulus_factor: float | None = Field(
+        default=None, gt=0.0, le=1.0, description="yarn stiffness scaling: the yarns' "
         "tensile stiffness E·t is taken this many times, so that the stable step, set "
         "by the tension wave, grows by 1/√factor; the compressive stiffness κ·E·t and "
         "the hourglass stiffness stay the material's (at least the compression ratio κ; "
-        "1 is the plain explicit reference), docs/decisions.md")
+        "1 is the plain explicit reference). Default: 0.1 where the tools press the "
+        "fabric through its compaction law (since 2026-12-16; within 0.5° of the plain "
+        "scheme at 10 and 5 mm in half the time), 1 with the stiff penalty, which the "
+        "scaled scheme does not support; docs/decisions.md")
     implicit_contact_sweeps: int | None = Field(
         default=None, ge=1, le=20, description="with yarn stiffness scaling: Gauss–Seidel "
         "sweeps per step over the contacts whose normal penalty is taken implicitly "

@@ -202,7 +202,8 @@ def check_yarn_modulus_factor(fabric: Fabric, factor: float, field: str) -> None
     if not (kappa <= factor <= 1.0 and factor > 0.0):
         raise InputError(f"the yarn modulus factor must lie in [{kappa:g}, 1] (the "
                          "material's compression ratio up to 1: the tensile stiffness "
-                         f"may not fall below the compressive one; got {factor:g})",
+                         f"may not fall below the compressive one; got {factor:g}; "
+                         "forming's default is 0.1, 1 the plain explicit scheme)",
                          field=field)
 
 

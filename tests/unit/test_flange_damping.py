@@ -70,13 +70,15 @@ def test_booked_loss_is_the_kinetic_energy_lost():
 def _config(rate_per_s, **process):
     # the stiff penalty contact: this 10 ms stroke slams the compacting stack (the
     # platen rings on it and the balance integrates to 0.15 %), which would hide the
-    # 0.05 % bound on the damping's booking that this test is about
+    # 0.05 % bound on the damping's booking that this test is about; the plain explicit
+    # scheme, whose stiff penalty needs no implicit correction (whose own account on a
+    # stiff penalty is approximate, docs/decisions.md)
     return FormConfig.model_validate({
         "mesh": {"element_size_mm": 10.0}, "blank": {"plies": 1},
         "tools": {"fabric_compaction": False},
         "process": {"punch_stroke_mm": 10.0, "frames_mm": [10.0], "punch_time_ms": 10.0,
                     **process},
-        "numerics": {"flange_damping_per_s": rate_per_s}})
+        "numerics": {"flange_damping_per_s": rate_per_s, "yarn_modulus_factor": 1.0}})
 
 
 def test_a_rate_too_strong_for_the_time_step_is_refused():

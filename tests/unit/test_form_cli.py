@@ -55,10 +55,15 @@ def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
     assert "ply1_10mm.vtu" in (out / "results.pvd").read_text()
     # the resolved configuration is kept with the results and reruns the same case
     from drapesim.config import load_form_config
+    from drapesim.materials import load_material
+    from drapesim.scenarios.hemisphere import resolved_config
 
     again, _ = load_form_config(out / "config.toml")
     original, _ = load_form_config(cfg)
-    assert again == original
+    # the computed defaults written out: the yarn stiffness scaling with its sweeps
+    assert again == resolved_config(original, load_material("fcim359"))
+    assert again.numerics.yarn_modulus_factor == 0.1
+    assert again.numerics.implicit_contact_sweeps == 1
     assert (out / "material.toml").is_file()
     # GSA grid per ply and frame (spec §8): 961 points of the 10 mm grid
     grid_lines = (out / "grid_ply2_10mm.csv").read_text().splitlines()
@@ -129,3 +134,24 @@ def test_form_refuses_a_yarn_modulus_factor_below_the_compression_ratio(tmp_path
     assert "numerics.yarn_modulus_factor" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_form_refuses_the_yarn_stiffness_scaling_with_the_stiff_penalty(tmp_path):
+    """The scaled scheme runs with the compaction law only; with the stiff penalty the
+    default is the plain scheme and a factor below 1 is refused in one line."""
+    cfg = tmp_path / "penalty.toml"
+    cfg.write_text("[tools]\nfabric_compaction = false\n[numerics]\n"
+                   "yarn_modulus_factor = 0.1\n")
+    result = CliRunner().invoke(app, ["form", str(cfg), "--out", str(tmp_path / "run"),
+                                      "--no-progress"])
+    assert result.exit_code == 2
+    assert "numerics.yarn_modulus_factor" in result.stderr
+    assert "compaction" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "run").exists()
+    from drapesim.config import FormConfig
+    from drapesim.materials import load_material
+    from drapesim.scenarios.hemisphere import yarn_modulus_factor
+
+    penalty = FormConfig.model_validate({"tools": {"fabric_compaction": False}})
+    assert yarn_modulus_factor(penalty, load_material("fcim359")) == 1.0
+    assert yarn_modulus_factor(FormConfig(), load_material("fcim359")) == 0.1

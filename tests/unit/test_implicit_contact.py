@@ -49,7 +49,8 @@ def _press_on_platen(steps, implicit, force_N=1.0):
         x[0, 2] += dt * v[0, 2]
         if implicit:
             implicit_normal_correction(nrm, stiff, push, np.full(1, MASS), np.ones(1, np.uint8),
-                                       0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1))
+                                       0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1),
+                                       damp)
         speeds.append(abs(v[0, 2]))
         if not np.isfinite(v).all():
             break
@@ -175,3 +176,46 @@ def test_a_further_implicit_sweep_changes_nothing_once_a_single_contact_is_solve
     scale = np.abs(one[2]).max()
     assert np.abs(one[2] - three[2]).max() < 1e-9 * scale
     assert one[0] == pytest.approx(three[0], rel=1e-9)
+
+
+def test_implicit_compaction_books_its_dissipation():
+    """A node pushed onto a platen through the compaction law at √10 times the
+    penalty's step (the step of yarn modulus factor 0.1): the implicit damper's
+    dissipation, booked in the contact's damping loss, closes the energy account (the
+    constant force's work = kinetic + stored + damping), which misses 8 % without it."""
+    from drapesim.kernels.contact import compaction_cap_thicknesses
+    from drapesim.materials import load_material
+
+    law_of = load_material("fcim359").compaction
+    law = law_of.kernel_args()
+    platen = HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, face_z_m=0.0, facing=1)
+    dt = np.sqrt(10.0) * PENALTY_DT
+    offset = 0.5 * law_of.free_thickness_m
+    x = np.array([[0.1, 0.0, offset]])
+    v = np.zeros((1, 3))
+    d, nrm = np.zeros(1), np.zeros((1, 3))
+    area, cap = np.full(1, 1e-4), np.zeros(1)
+    compaction_cap_thicknesses(area, np.full(1, MASS), ALPHA, PENALTY_DT, law, cap)
+    ff, ext = np.zeros((1, 3)), np.zeros((1, 3))
+    fn, fz, work, loss, damp, pen, stiff, push, slope = (np.zeros(1) for _ in range(9))
+    force_N, work_in, corrected = 1.0, 0.0, np.zeros(1)
+    for _ in range(4000):
+        ext[:] = 0.0
+        platen.distance(x, 0.0, d, nrm)
+        rigid_contact(d, nrm, v, np.full(1, MASS), area, cap, np.ones(1),
+                      np.ones(1, np.uint8), offset, law, ALPHA, ALPHA, 0.2, 0.0, 0.0, dt,
+                      PENALTY_DT, 0.5, ff, fn, ext, fz, work, loss, damp, pen, stiff, push,
+                      slope)
+        v_old = v[0, 2]
+        v[0, 2] += dt * (ext[0, 2] - force_N) / MASS
+        x[0, 2] += dt * v[0, 2]
+        before = damp[0]
+        implicit_normal_correction(nrm, stiff, push, np.full(1, MASS), np.ones(1, np.uint8),
+                                   0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1), damp)
+        corrected += damp[0] - before
+        work_in += -force_N * 0.5 * (v_old + v[0, 2]) * dt
+    kinetic = 0.5 * MASS * v[0, 2] ** 2
+    assert kinetic < 1e-12 * work_in, "the node has settled"
+    held = kinetic + pen[0] + damp[0]
+    assert held == pytest.approx(work_in, rel=0.01)
+    assert (held - corrected[0]) / work_in < 0.95, "the implicit damper's share is booked"

@@ -33,7 +33,9 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
     text, _ = hs.render_run_inputs(cfg, load_material("fcim359"))
     old = "\n".join(line for line in text.splitlines()
                     if not line.startswith(("punch_time_ms", "flange_damping_per_s",
-                                            "fabric_compaction", "contact_geometry_every")))
+                                            "fabric_compaction", "contact_geometry_every",
+                                            "yarn_modulus_factor",
+                                            "implicit_contact_sweeps")))
     path = tmp_path / "config.toml"
     path.write_text(old, encoding="utf-8")
     legacy = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(old)), path)
@@ -41,11 +43,15 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
     assert legacy.numerics.flange_damping_per_s == 0.0
     assert legacy.tools.fabric_compaction is False
     assert legacy.numerics.contact_geometry_every == 1
+    assert legacy.numerics.yarn_modulus_factor == 1.0  # the plain scheme of its time
+    assert hs.yarn_modulus_factor(legacy, load_material("fcim359")) == 1.0
     # a file that names them keeps its values
     path.write_text(text, encoding="utf-8")
     current = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(text)), path)
     assert current.numerics.flange_damping_per_s == 500.0
     assert current.tools.fabric_compaction is True
     assert current.numerics.contact_geometry_every == 10
+    assert current.numerics.yarn_modulus_factor == 0.1
+    assert tomllib.loads(text)["numerics"]["implicit_contact_sweeps"] == 1
     assert current.process.punch_time_ms == pytest.approx(
         hs.default_punch_time_s(cfg) * 1e3)

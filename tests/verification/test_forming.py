@@ -38,7 +38,7 @@ def test_clamping_two_plies_balances_force_and_energy():
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.1
 
 
-def _clamp(compaction: bool):
+def _clamp(compaction: bool, yarn_modulus_factor: float | None = None):
     """A clamped two-ply stack (20 mm elements, the punch at rest), run through the
     clamping ramp (5.3 ms) and 8 ms more, about six periods of the platen on the
     compacting stack. Returns the setup, the solver and, per ply-1 node beyond the hole
@@ -47,7 +47,8 @@ def _clamp(compaction: bool):
         "mesh": {"element_size_mm": 20.0}, "blank": {"plies": 2},
         "tools": {"fabric_compaction": compaction},
         "process": {"punch_stroke_mm": 0.001, "frames_mm": [0.001],
-                    "punch_time_ms": 100.0}})
+                    "punch_time_ms": 100.0},
+        "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
     su = hs.build(cfg, load_material("fcim359"))
     m = su.model
     r = np.hypot(m.node_X[:, 0], m.node_X[:, 1])
@@ -60,10 +61,12 @@ def _clamp(compaction: bool):
     return su, solver, -su.stage.upper.force_z[ply1 & (r > 0.065)]
 
 
-def test_compaction_clamps_to_the_laws_thickness():
+@pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])
+def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor):
     """Under the blank-holder force the platen settles where the two outer half plies
-    carry the mean flange pressure by the compaction law: it sinks by h₀ − h(p)."""
-    su, solver, flange = _clamp(True)
+    carry the mean flange pressure by the compaction law: it sinks by h₀ − h(p). In
+    the plain scheme and with the yarn stiffness scaling (the default)."""
+    su, solver, flange = _clamp(True, yarn_modulus_factor)
     law = su.fabric.compaction
     st = su.stage
     bhf = st.blank_holder_force_N(solver.state.time_s)
@@ -75,9 +78,12 @@ def test_compaction_clamps_to_the_laws_thickness():
     # the whole flange is pressed
     assert np.mean(flange > 0.0) > 0.95
     # the platen drops onto the stack within a period of its ringing: the balance error
-    # peaks there (0.16 % at 2.3 ms) and falls to 0.02 % as it settles
+    # peaks there (0.16 % at 2.3 ms) and falls to 0.02 % as it settles; scaled, the
+    # ply–ply contact's implicit correction damps the ringing unbooked (0.41 % at the
+    # peak, 0.14 % at the end, docs/decisions.md)
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.5
-    assert solver.stats.energies[-1].balance_error_percent < 0.05
+    final = 0.05 if yarn_modulus_factor == 1.0 else 0.2
+    assert solver.stats.energies[-1].balance_error_percent < final
 
 
 @pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])

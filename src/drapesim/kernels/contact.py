@@ -154,7 +154,8 @@ def coulomb_return_mapping(ox, oy, oz, nx, ny, nz, vx, vy, vz, k, dt, mu, fn):
 @njit(parallel=True, cache=True)
 def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_mass, node_free,
                                tool_velocity_z, dt, node_lambda, node_x, node_v,
-                               node_tool_force_z, node_tool_work, node_ext_work):
+                               node_tool_force_z, node_tool_work, node_ext_work,
+                               node_damping_loss):
     """The normal contact of one rigid tool made linearly implicit, after the explicit
     update (x, v at n+1, n+½ from rigid_contact's forces at n).
 
@@ -168,14 +169,21 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
     ≥ 0). Sweeps: ``node_lambda`` [n] (N·s, zeroed before the first) holds the node's
     correction impulse of the step so far, and each call corrects the residual of
     λ = −k·Δt²·u (u with the impulses so far, from every contact): the first call is
-    the correction above. The added force turns the normal force of the step's start
-    into that of its end, so it books no loss: the contact's stored energy accounts for
-    its work to first order, and what linearised backward Euler dissipates besides
-    (second order in Δt·u) is the scheme's error, which the energy balance shows.
-    Booked: its work on the tool in node_tool_work and on the node in node_ext_work (J,
-    with the mean of the old and new velocities, as the update books the explicit
-    forces); its z-component is added to node_tool_force_z (N). normal [n, 3], node_push [n] (N) and
-    node_normal_stiffness [n] (N/m) from rigid_contact; node_x, node_v [n, 3] updated.
+    the correction above.
+
+    Energy: the explicit force of the step's start does the spring's work (the
+    contact's stored energy holds it) and the added force is the implicit damper; what
+    it takes from the motion relative to the tool, −J·ū (J the impulse along n̂, ū the
+    mean relative normal velocity before and after it, as the update books the explicit
+    forces), is booked as its dissipation in node_damping_loss (J): that closes the
+    account where kΔt²/m is small, as on the compaction law away from its cap (a node
+    pressed onto a platen, tests/unit/test_implicit_contact.py). Forming runs the
+    implicit scheme only with the compaction law (a stiff penalty, kΔt²/m near 1, needs
+    a rule for contacts that close within a step, as the plies have). Booked as well:
+    the impulse's work on the tool in node_tool_work and on the node in node_ext_work
+    (J); its z-component is added to node_tool_force_z (N). normal [n, 3], node_push
+    [n] (N) and node_normal_stiffness [n] (N/m) from rigid_contact; node_x, node_v
+    [n, 3] updated.
     """
     for i in prange(normal.shape[0]):
         k = node_normal_stiffness[i]
@@ -200,6 +208,7 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
         mean_u = u + 0.5 * du
         node_tool_work[i] += f * nz * tool_velocity_z * dt
         node_ext_work[i] += f * (mean_u + tool_velocity_z * nz) * dt
+        node_damping_loss[i] -= impulse * mean_u
         node_tool_force_z[i] += f * nz
 
 

@@ -233,7 +233,8 @@ class ToolContact(_ContactEnergies):
         implicit_normal_correction(self.normal, self.normal_stiffness, self.push, m.node_mass,
                                    m.node_free, self._tool_v, solver.dt, self._lambda,
                                    s.node_x, s.node_v,
-                                   self.force_z, self.tool_work, s.node_ext_work)
+                                   self.force_z, self.tool_work, s.node_ext_work,
+                                   self.damping_loss)
         return True
 
 
@@ -609,12 +610,13 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
               for k, o in enumerate(config.blank.orientations())]
     stack_top_m = 2.0 * half + (n_plies - 1) * t
     num = config.numerics
+    factor = yarn_modulus_factor(config, fabric)
     target = num.mass_scaling_time_step_us * 1e-6 if num.mass_scaling_time_step_us else None
     model = build_model(meshes, fabric, hourglass_coefficient=num.hourglass_coefficient,
                         safety=num.time_step_safety, bulk_viscosity=num.bulk_viscosity,
                         hourglass_out_of_plane=num.hourglass_out_of_plane,
                         target_time_step_s=target,
-                        yarn_modulus_factor=num.yarn_modulus_factor)
+                        yarn_modulus_factor=factor)
     n = model.node_count
     radius_hole = 0.5 * tools.hole_diameter_mm * 1e-3
     fillet = tools.hole_edge_radius_mm * 1e-3
@@ -647,7 +649,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         platen_mass_kg=tools.blank_holder_mass_kg, contact_offset_m=0.5 * t,
         alpha=num.contact_penalty, damping=num.contact_damping,
         plyply_alpha=num.plyply_contact_penalty, stick_alpha=num.contact_stick_penalty,
-        implicit_sweeps=implicit_sweeps(num),
+        implicit_sweeps=implicit_sweeps(num, factor),
         flange_damping_per_s=num.flange_damping_per_s, flange_radius_m=(
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet))
@@ -709,12 +711,36 @@ IMPLICIT_SWEEPS_BELOW_0_1 = 3
 below 0.1 (at 0.1 and above one sweep is stable and cheaper: docs/decisions.md)."""
 
 
-def implicit_sweeps(numerics) -> int:
-    """Sweeps of the implicit normal contact per step: the configured number, else
-    1 for a yarn modulus factor of 0.1 or more and IMPLICIT_SWEEPS_BELOW_0_1 below."""
+DEFAULT_YARN_MODULUS_FACTOR = 0.1
+"""The yarn stiffness scaling of forming with the compaction law (docs/decisions.md)."""
+
+
+def yarn_modulus_factor(config: FormConfig, fabric: Fabric) -> float:
+    """The run's yarn modulus factor: the configured one, else DEFAULT_YARN_MODULUS_FACTOR
+    where the tools press the fabric through its compaction law and 1 (the plain
+    explicit scheme) with the stiff penalty. A factor below 1 with the stiff penalty is
+    refused: its implicit correction has no rule for contacts that close within a step,
+    and a clamped stack then chatters apart (balance errors past 100 % at 10 mm)."""
+    compliant = config.tools.fabric_compaction and fabric.compaction is not None
+    factor = config.numerics.yarn_modulus_factor
+    if factor is None:
+        return DEFAULT_YARN_MODULUS_FACTOR if compliant else 1.0
+    if factor < 1.0 and not compliant:
+        raise InputError(f"a yarn modulus factor below 1 (got {factor:g}) needs the tools "
+                         "to press the fabric through its compaction law "
+                         "(tools.fabric_compaction = true and a material with "
+                         "[compaction]); with the stiff penalty set it to 1",
+                         field="numerics.yarn_modulus_factor")
+    return factor
+
+
+def implicit_sweeps(numerics, factor: float) -> int:
+    """Sweeps of the implicit normal contact per step for the yarn modulus factor
+    ``factor``: the configured number, else 1 for a factor of 0.1 or more and
+    IMPLICIT_SWEEPS_BELOW_0_1 below."""
     if numerics.implicit_contact_sweeps is not None:
         return numerics.implicit_contact_sweeps
-    return 1 if numerics.yarn_modulus_factor >= 0.1 else IMPLICIT_SWEEPS_BELOW_0_1
+    return 1 if factor >= 0.1 else IMPLICIT_SWEEPS_BELOW_0_1
 
 
 def default_punch_time_s(config: FormConfig) -> float:
@@ -781,23 +807,26 @@ def render_run_inputs(config: FormConfig, fabric: Fabric) -> tuple[str, str]:
     from drapesim.materials import fabric_to_toml
 
     return ("# resolved configuration of this run (drapesim form)\n"
-            + tomli_w.dumps(resolved_config(config).model_dump(exclude_none=True)),
+            + tomli_w.dumps(resolved_config(config, fabric).model_dump(exclude_none=True)),
             fabric_to_toml(fabric))
 
 
-def resolved_config(config: FormConfig) -> FormConfig:
-    """``config`` with the defaults that are computed from other keys written out (the
-    punch time, the implicit contact's sweeps), so that the rendered file reruns the
-    same case under later defaults."""
+def resolved_config(config: FormConfig, fabric: Fabric) -> FormConfig:
+    """``config`` with the defaults that are computed from other keys and the material
+    written out (the punch time, the yarn modulus factor, the implicit contact's
+    sweeps), so that the rendered file reruns the same case under later defaults."""
     from drapesim.config import with_overrides
 
     computed = {}
     if config.process.punch_time_ms is None:
         computed["process.punch_time_ms"] = default_punch_time_s(config) * 1e3
-    if (config.numerics.implicit_contact_sweeps is None
-            and config.numerics.yarn_modulus_factor != 1.0):
+    factor = yarn_modulus_factor(config, fabric)
+    if config.numerics.yarn_modulus_factor is None:
+        computed["numerics.yarn_modulus_factor"] = factor
+    if config.numerics.implicit_contact_sweeps is None and factor != 1.0:
         # (the plain scheme has no implicit contact: nothing to write)
-        computed["numerics.implicit_contact_sweeps"] = implicit_sweeps(config.numerics)
+        computed["numerics.implicit_contact_sweeps"] = implicit_sweeps(config.numerics,
+                                                                       factor)
     return with_overrides(config, **computed) if computed else config
 
 
@@ -808,6 +837,7 @@ LEGACY_DEFAULTS = {
     ("tools", "fabric_compaction"): lambda raw: False,
     ("numerics", "contact_geometry_every"): lambda raw: 1,
     ("numerics", "implicit_contact_sweeps"): lambda raw: 1,
+    ("numerics", "yarn_modulus_factor"): lambda raw: 1.0,
 }
 """What runs used before config.toml named these keys: a resolved config.toml without
 one resumes with this value, not with today's default."""
