@@ -116,6 +116,10 @@ class EnergySample:
     """Work of the tools (contact stages) on the model [J]; part of the input."""
     initial_J: float = 0.0
     """Energy the model held at the start (initial velocities or strains) [J]."""
+    scaled_tension_excess_J: float = 0.0
+    """With yarn stiffness scaling f < 1: the tensile energy the softened yarns hold
+    beyond what the real ones would at the same tension, (1 − f)·(their tensile energy)
+    [J]; 0 in the plain scheme."""
 
     @property
     def input_J(self) -> float:
@@ -126,6 +130,14 @@ class EnergySample:
     def internal_J(self) -> float:
         """Internal energy: stored + damage dissipation (hourglass kept apart)."""
         return self.stored_J + self.dissipated_J
+
+    @property
+    def judged_internal_J(self) -> float:
+        """The internal energy the quality ratios divide by: with yarn stiffness scaling
+        the yarns' tensile part as the real yarns would hold it at the same tension
+        (f times the scaled one: the same T, T²/(2·E·t)), so that kinetic/internal and
+        hourglass/internal mean what they mean in the plain scheme."""
+        return self.internal_J - self.scaled_tension_excess_J
 
     @property
     def balance_error_percent(self) -> float:
@@ -148,7 +160,7 @@ def ratio_window(energies: list[EnergySample], after: np.ndarray,
     """Mask of the samples at which energy ratios mean something: selected by ``after``
     (e.g. past the first 10 % of the prescribed motion, spec §4) and from the first
     sample on whose internal energy reaches ``fraction`` of the run's largest."""
-    internal = np.array([e.internal_J for e in energies])
+    internal = np.array([e.judged_internal_J for e in energies])
     window = np.asarray(after, dtype=bool).copy()
     top = float(internal.max()) if internal.size else 0.0
     reached = internal >= fraction * top if top > 0.0 else np.zeros_like(window)
@@ -163,7 +175,7 @@ def energy_ratio_maxima(energies: list[EnergySample], after: np.ndarray) -> dict
     first 10 % of the prescribed motion). A ratio is None (not applicable) when no sample
     qualifies; ``ratios_from_sample`` is the first sample judged (None likewise)."""
     kin = np.array([e.kinetic_J for e in energies])
-    internal = np.array([e.internal_J for e in energies])
+    internal = np.array([e.judged_internal_J for e in energies])
     hg = np.array([e.hourglass_J for e in energies])
     balance = np.array([e.balance_error_percent for e in energies])
     window = ratio_window(energies, after)
@@ -203,7 +215,10 @@ def energies_to_array(energies: list[EnergySample]) -> np.ndarray:
 
 
 def energies_from_array(table: np.ndarray) -> list[EnergySample]:
-    return [EnergySample(**{n: float(v) for n, v in zip(ENERGY_FIELDS, row, strict=True)})
+    """The inverse of energies_to_array. A table with fewer columns (a checkpoint written
+    before the last fields existed) fills the first ones; the rest keep their defaults."""
+    names = ENERGY_FIELDS[:table.shape[1]] if table.ndim == 2 else ENERGY_FIELDS
+    return [EnergySample(**{n: float(v) for n, v in zip(names, row, strict=True)})
             for row in table]
 
 
@@ -317,7 +332,7 @@ class ExplicitSolver:
                        m.elem_hg_stiffness, m.elem_yarn_weight, m.elem_shear_weight,
                        s.elem_gamma_max, m.hourglass_out_of_plane, *self._law,
                        f.shear_rad, f.strain, f.damage, f.directions, f.stored_J,
-                       f.hourglass_J)
+                       f.hourglass_J, f.tension_J)
 
     def output_step(self) -> EnergySample:
         """One step that also samples fields and energies at its start time t_n."""
@@ -348,6 +363,9 @@ class ExplicitSolver:
                                            s.scratch_v, s.node_v)),
             stored_J=float(np.sum(self.fields.stored_J)),
             hourglass_J=float(np.sum(self.fields.hourglass_J)),
+            scaled_tension_excess_J=(
+                (1.0 - self.model.yarn_modulus_factor) * float(np.sum(self.fields.tension_J))
+                if self.model.yarn_modulus_factor != 1.0 else 0.0),
             dissipated_J=float(np.sum(s.elem_dissipation)),
             viscous_J=float(np.sum(s.elem_viscous_work)),
             contact_J=contact, tool_work_J=tool_work)
@@ -367,7 +385,7 @@ class ExplicitSolver:
         self.last_good_time_s = t_n
         np.copyto(self.last_good_x, self.state.scratch_x)
         for name in ("shear_rad", "strain", "damage", "directions", "stored_J",
-                     "hourglass_J"):
+                     "hourglass_J", "tension_J"):
             np.copyto(getattr(self.last_good_fields, name), getattr(self.fields, name))
 
     # -- health checks ------------------------------------------------------------------
@@ -616,8 +634,8 @@ class _Progress:
     def _fields(self, done: int, now: float, energy: EnergySample) -> tuple[str, str]:
         # (the ratio is not shown over the first 10 % of the run, where the internal
         # energy is too small for it to mean anything: spec §4)
-        ratio = (f"{100 * energy.kinetic_J / energy.internal_J:.2f} %"
-                 if energy.internal_J > 0 and done >= 0.1 * self._total else "-")
+        ratio = (f"{100 * energy.kinetic_J / energy.judged_internal_J:.2f} %"
+                 if energy.judged_internal_J > 0 and done >= 0.1 * self._total else "-")
         t0, k0 = self._first
         rate = f"{(done - k0) / (now - t0):,.0f}" if now > t0 and done > k0 else "-"
         return ratio, rate

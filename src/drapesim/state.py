@@ -63,8 +63,10 @@ class ElementFields:
     directions: np.ndarray
     stored_J: np.ndarray
     hourglass_J: np.ndarray
+    tension_J: np.ndarray
+    """The part of stored_J held by stretched yarns [m] (J)."""
 
     @classmethod
     def allocate(cls, m: int) -> ElementFields:
         return cls(np.zeros(m), np.zeros((m, 2)), np.zeros(m), np.zeros((m, 2, 3)),
-                   np.zeros(m), np.zeros(m))
+                   np.zeros(m), np.zeros(m), np.zeros(m))

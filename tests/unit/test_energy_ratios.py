@@ -105,3 +105,35 @@ def test_the_report_names_every_input_it_left_out(tmp_path):
     assert {line.split("/")[-1].split(" ")[0] for line in warned} == expected
     page = (run / "report.html").read_text()
     assert "left out of this report" in page and "shear_ply1_50mm.png" in page
+
+
+def test_scaled_yarns_are_judged_at_the_energy_real_yarns_would_hold():
+    """With yarn stiffness scaling f the yarns hold the same tension at 1/f times the
+    strain, so 1/f times the tensile energy: the ratios divide by the internal energy
+    with that part taken f times. One element stretched along yarn 1 to the same
+    tension in the plain and the scaled model: equal judged internal energies."""
+    from drapesim.materials import load_material
+    from drapesim.mesh import square_ply_mesh
+    from drapesim.model import build_model
+    from drapesim.solver import ExplicitSolver, HeldNodes, energies_from_array, energies_to_array
+
+    fabric = load_material("fcim359")
+    mesh = square_ply_mesh(0.01, 0.01)
+    judged = {}
+    for factor in (1.0, 0.1):
+        model = build_model([mesh], fabric, yarn_modulus_factor=factor,
+                            hourglass_coefficient=0.0, bulk_viscosity=0.0)
+        solver = ExplicitSolver(model, HeldNodes.of(model, [], 1.0))
+        strain = 1e-4 / factor  # the same tension E·t·1e-4
+        solver.state.node_x[:, 0] = model.node_X[:, 0] * (1.0 + strain)
+        solver.evaluate_fields()
+        tension = float(np.sum(solver.fields.tension_J))
+        assert tension == pytest.approx(float(np.sum(solver.fields.stored_J)), rel=1e-9)
+        sample = solver.output_step()
+        assert sample.internal_J == pytest.approx(tension, rel=1e-6)
+        judged[factor] = sample.judged_internal_J
+    assert judged[0.1] == pytest.approx(judged[1.0], rel=1e-6)
+    # a checkpoint's energy table written before the field existed still loads
+    table = energies_to_array([sample])
+    old = energies_from_array(table[:, :-1])[0]
+    assert old.scaled_tension_excess_J == 0.0 and old.stored_J == sample.stored_J

@@ -283,12 +283,13 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                    hg_out_of_plane, tension_stiffness, compression_ratio, poly, stitch,
                    table_x, table_y,
                    table_d, lock, out_shear, out_strain, out_damage, out_dirs, out_stored,
-                   out_hourglass):
+                   out_hourglass, out_tension):
     """Per-element output fields at the current positions (not called every step).
 
     out_shear [m] rad (signed γ), out_strain [m, 2] (ε1, ε2), out_damage [m] (D),
     out_dirs [m, 2, 3] (â1, â2), out_stored [m] J (yarn + shear energy stored),
-    out_hourglass [m] J (½·k·(|q_t|² + β·s²)).
+    out_hourglass [m] J (½·k·(|q_t|² + β·s²)), out_tension [m] J (the part of
+    out_stored held by stretched yarns).
     """
     for e in prange(elem_nodes.shape[0]):
         a1x, a1y, a1z, a2x, a2y, a2z = yarn_vectors(node_x, elem_nodes, elem_dNdG, e)
@@ -314,10 +315,13 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
         out_shear[e] = gamma
         gm = max(elem_gamma_max[e], gamma)
         out_damage[e] = 1.0 - stitch_intact_fraction(gm, stitch)
-        energy = (elem_yarn_weight[e, 0] * yarn_energy(l1 - 1.0, tension_stiffness,
-                                                       compression_ratio)
-                  + elem_yarn_weight[e, 1] * yarn_energy(l2 - 1.0, tension_stiffness,
-                                                         compression_ratio))
+        y1 = elem_yarn_weight[e, 0] * yarn_energy(l1 - 1.0, tension_stiffness,
+                                                  compression_ratio)
+        y2 = elem_yarn_weight[e, 1] * yarn_energy(l2 - 1.0, tension_stiffness,
+                                                  compression_ratio)
+        energy = y1 + y2
+        out_tension[e] = elem_area0[e] * ((y1 if l1 > 1.0 else 0.0)
+                                          + (y2 if l2 > 1.0 else 0.0))
         if elem_shear_weight[e] > 0.0:
             energy += elem_shear_weight[e] * shear_energy(gamma, gm, poly, stitch, table_x,
                                                           table_y, table_d, lock)

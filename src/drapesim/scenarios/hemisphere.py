@@ -1273,7 +1273,7 @@ def history_csv(rows) -> str:
     meaningful = ratio_window([r[5] for r in rows], np.ones(len(rows), dtype=bool))
     for (t, punch_mm, punch_N, bhf_N, platen_mm, e), judged in zip(rows, meaningful,
                                                                    strict=True):
-        ratio = f"{100.0 * e.kinetic_J / e.internal_J:.6g}" if judged else ""
+        ratio = f"{100.0 * e.kinetic_J / e.judged_internal_J:.6g}" if judged else ""
         lines.append(",".join([f"{t:.9g}", f"{punch_mm:.6g}", f"{punch_N:.6g}",
                                f"{bhf_N:.6g}", f"{platen_mm:.6g}", f"{e.input_J:.6g}",
                                f"{e.internal_J:.6g}", f"{e.kinetic_J:.6g}",
