@@ -217,7 +217,7 @@ def energies_to_array(energies: list[EnergySample]) -> np.ndarray:
 def energies_from_array(table: np.ndarray) -> list[EnergySample]:
     """The inverse of energies_to_array. A table with fewer columns (a checkpoint written
     before the last fields existed) fills the first ones; the rest keep their defaults."""
-    names = ENERGY_FIELDS[:table.shape[1]] if table.ndim == 2 else ENERGY_FIELDS
+    names = ENERGY_FIELDS[:table.shape[1]]
     return [EnergySample(**{n: float(v) for n, v in zip(names, row, strict=True)})
             for row in table]
 
