@@ -15,7 +15,7 @@ def _averages(yarn_coefficients):
     out = {}
     for direction, sign in (("positive", 1.0), ("negative", -1.0)):
         gamma = sign * grid
-        yarn = np.polynomial.polynomial.polyval(gamma, [0.0, *yarn_coefficients])
+        yarn = sign * np.polynomial.polynomial.polyval(grid, [0.0, *yarn_coefficients])
         stitched = yarn + stitch.stitch_fnorm(gamma)
         for flag, values in ((True, stitched), (False, yarn)):
             out[(direction, flag)] = GroupAverage(direction, flag, gamma, values,

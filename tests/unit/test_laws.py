@@ -37,6 +37,25 @@ def test_fcim359_source_values(fcim359):
     np.testing.assert_allclose(fcim359.shear.yarn_fnorm(g), yarn, rtol=1e-12)
 
 
+def test_yarn_rotation_is_odd(fcim359):
+    # without its stitch the NCF is mirror-symmetric across a yarn direction, which
+    # turns γ into −γ: the polynomial fitted in positive shear continues oddly, so that
+    # the shear law's asymmetry is the stitch's alone
+    g = np.linspace(0.0, 1.2, 61)
+    np.testing.assert_allclose(fcim359.shear.yarn_fnorm(-g), -fcim359.shear.yarn_fnorm(g),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fcim359.shear.fnorm(-g), -fcim359.shear.yarn_fnorm(g),
+                               rtol=1e-12, atol=1e-12)
+    yarn_only = ShearLaw(kind="ncf", poly_N_per_m=fcim359.shear.poly_N_per_m)
+    np.testing.assert_allclose(fcim359.shear.energy(-g), yarn_only.energy(g), rtol=1e-12,
+                               atol=1e-14)
+    # the locking continuation is the same on both sides
+    lock = fcim359.shear.locking
+    assert lock[0] == pytest.approx(-lock[3]) and lock[1] == pytest.approx(-lock[4])
+    # −0.5 rad: −(112.19·0.5 + 94.73·0.25 + 137.06·0.125 − 65.56·0.0625 + 29.56/32)
+    assert float(fcim359.shear.fnorm(-0.5)) == pytest.approx(-93.736, abs=1e-3)
+
+
 def test_stitch_inactive_outside_its_range(fcim359):
     below = np.linspace(0.0, 0.06, 50)
     above = np.linspace(0.75, 1.4, 50)
@@ -103,11 +122,11 @@ def _unlocked_fnorm(law, gammas):
 
 
 def test_fcim359_locks_where_its_moment_peaks(fcim359):
-    # C = F_yarn·cos γ of the source polynomial peaks at −70.06° and +61.77°
+    # C = F_yarn·cos γ of the source polynomial peaks at ±61.77° (odd in γ)
     lock = fcim359.shear.locking
-    assert np.degrees(lock[0]) == pytest.approx(-70.06, abs=0.01)
+    assert np.degrees(lock[0]) == pytest.approx(-61.77, abs=0.01)
     assert np.degrees(lock[3]) == pytest.approx(61.77, abs=0.01)
-    assert lock[1] == pytest.approx(-161.48, abs=0.01)
+    assert lock[1] == pytest.approx(-169.00, abs=0.01)
     assert lock[4] == pytest.approx(169.00, abs=0.01)
     assert lock[2] > 0.0 and lock[5] > 0.0
 

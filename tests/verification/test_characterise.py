@@ -48,7 +48,7 @@ def test_stitch_break_points_and_peak(calibrated):
 def test_yarn_rotation_curve(calibrated, fcim359):
     coeffs = calibrated[0]["yarn_rotation"]["coefficients_N_per_m"]
     g = np.linspace(-1.0, 1.0, 401)
-    fitted = np.polynomial.polynomial.polyval(g, [0.0, *coeffs])
+    fitted = np.sign(g) * np.polynomial.polynomial.polyval(np.abs(g), [0.0, *coeffs])
     true = fcim359.shear.yarn_fnorm(g)
     rmse = np.sqrt(np.mean((fitted - true) ** 2)) / np.max(np.abs(true)) * 100
     assert rmse < 5.0

@@ -3,8 +3,9 @@
 1. Yarn rotation: stitched points that agree with the unstitched average of the same
    direction (|S − U| ≤ 10 % of |U|, with |U| floored at 5 % of U's peak so that the
    tolerance does not vanish at γ = 0) carry no stitch force. A fifth-order polynomial
-   without constant term is fitted through those points of both directions by linear
-   least squares.
+   in |γ| without constant term, taken with the sign of γ (the yarn rotation is odd in
+   γ, kernels.laws.poly_value), is fitted through those points of both directions by
+   linear least squares.
 2. Stitch: the positive stitched average minus the yarn polynomial is fitted with the
    bilinear law (slack end, damage onset, failure, peak) by bounded nonlinear least
    squares, started from the residual's peak and the zero crossings of lines through its
@@ -56,10 +57,13 @@ def agreement_mask(stitched: GroupAverage, unstitched: GroupAverage) -> np.ndarr
     return inside & (np.abs(s - u) <= AGREEMENT_TOLERANCE * scale)
 
 
-def fit_odd_free_polynomial(gamma_rad: np.ndarray, fnorm_N_per_m: np.ndarray,
-                            degree: int = YARN_DEGREE) -> np.ndarray:
-    """Least-squares c_1..c_degree of Σ c_k γ^k (no constant term), N/m."""
-    vander = np.stack([gamma_rad**k for k in range(1, degree + 1)], axis=1)
+def fit_yarn_polynomial(gamma_rad: np.ndarray, fnorm_N_per_m: np.ndarray,
+                        degree: int = YARN_DEGREE) -> np.ndarray:
+    """Least-squares c_1..c_degree of sign(γ)·Σ c_k |γ|^k (no constant term), N/m:
+    points of both shear directions fit one odd curve."""
+    magnitude = np.abs(gamma_rad)
+    vander = np.stack([np.sign(gamma_rad) * magnitude**k for k in range(1, degree + 1)],
+                      axis=1)
     coeffs, *_ = np.linalg.lstsq(vander, fnorm_N_per_m, rcond=None)
     return coeffs
 
@@ -140,9 +144,11 @@ def decompose(averages: dict[tuple[str, bool], GroupAverage]) -> Decomposition:
             "too few stitched points agree with the unstitched curves to fit the yarn "
             "rotation in both shear directions; the manifest needs stitched and unstitched "
             "tests in both directions (spec §2)")
-    coeffs = fit_odd_free_polynomial(gamma_pts, fnorm_pts)
-    residual = pos.fnorm_N_per_m - np.polynomial.polynomial.polyval(pos.shear_rad,
-                                                                    [0.0, *coeffs])
+    coeffs = fit_yarn_polynomial(gamma_pts, fnorm_pts)
+    magnitude = np.abs(pos.shear_rad)
+    yarn = np.sign(pos.shear_rad) * np.polynomial.polynomial.polyval(magnitude,
+                                                                     [0.0, *coeffs])
+    residual = pos.fnorm_N_per_m - yarn
     stitch = fit_stitch(pos.shear_rad, residual)
     law = ncf_law(coeffs, stitch)
     try:

@@ -4,13 +4,19 @@ Every shear law drapesim knows (NCF pillar stitch, woven, tabulated) is packed i
 composite form so that a membrane kernel calls a single function without branching on
 Python objects::
 
-    F_norm(γ, γ_max) = Σ_k poly[k-1] γ^k              (yarn rotation polynomial)
+    F_norm(γ, γ_max) = sign(γ)·Σ_k poly[k-1] |γ|^k    (yarn rotation polynomial)
                      + H(γ; table_x, table_y, table_d)  (monotone cubic Hermite table)
                      + F_stitch(γ, γ_max; stitch)       (bilinear stitch with damage)
 
 Arguments shared by the functions below (all float64):
 
-- ``poly``: shape [n], coefficient of γ^(k) at index k-1, N/m; no constant term.
+- ``poly``: shape [n], coefficient of |γ|^(k) at index k-1, N/m; no constant term. The
+  polynomial holds for γ ≥ 0 and is continued oddly, F(−γ) = −F(γ): without its stitch
+  the fabric is two layers of straight yarns, which a mirror across one yarn direction
+  maps onto themselves while it turns γ into −γ, so the yarn rotation cannot tell the
+  two shear directions apart (the stitch, the only part that can, is separate). A fit
+  through positive-shear points alone, such as the source's, would otherwise carry its
+  even terms into negative shear as an asymmetry nobody measured.
 - ``stitch``: shape [5] = (slack_rad, damage_onset_rad, failure_rad, peak_N_per_m,
   loading slope k = peak/(onset − slack) in N/m per rad, stored so that kernels need no
   division); ``peak_N_per_m == 0`` means no stitch.
@@ -60,11 +66,13 @@ NO_LOCK = np.array([-10.0, 0.0, 0.0, 10.0, 0.0, 0.0])
 
 @njit(cache=True, inline="always")
 def poly_value(poly, gamma):
-    """Σ_k poly[k-1]·γ^k (Horner), N/m."""
+    """sign(γ)·Σ_k poly[k-1]·|γ|^k (Horner), N/m: the polynomial as given for γ ≥ 0,
+    continued oddly to γ < 0 (the yarn rotation resists both shear directions alike)."""
+    g = abs(gamma)
     s = 0.0
     for k in range(poly.shape[0] - 1, -1, -1):
-        s = (s + poly[k]) * gamma
-    return s
+        s = (s + poly[k]) * g
+    return s if gamma >= 0.0 else -s
 
 
 @njit(cache=True, inline="always")

@@ -58,7 +58,8 @@ class ShearLaw:
     kind: str
     """Which law the user asked for: "ncf", "woven" or "tabulated"."""
     poly_N_per_m: np.ndarray = field(default_factory=lambda: _EMPTY)
-    """Coefficients c_k of γ^k, k = 1..n, shape [n], N/m."""
+    """Coefficients c_k of |γ|^k, k = 1..n, shape [n], N/m (taken with the sign of γ:
+    the polynomial part is odd, kernels.laws.poly_value)."""
     stitch: StitchLaw | None = None
     table_gamma_rad: np.ndarray = field(default_factory=lambda: _EMPTY)
     """Table knots, shape [m], rad, increasing."""

@@ -10,12 +10,14 @@ from drapesim.materials.base import ShearLaw, StitchLaw
 
 
 def ncf_law(yarn_coefficients_N_per_m: Sequence[float], stitch: StitchLaw) -> ShearLaw:
-    """F_norm = Σ_k c_k γ^k + F_stitch(γ, γ_max).
+    """F_norm = sign(γ)·Σ_k c_k |γ|^k + F_stitch(γ, γ_max): the yarn rotation odd in γ
+    (the same in both shear directions, kernels.laws.poly_value), the stitch only in
+    positive shear.
 
     Parameters
     ----------
     yarn_coefficients_N_per_m
-        c_1..c_n of the yarn-rotation polynomial (no constant term), N/m.
+        c_1..c_n of the yarn-rotation polynomial in |γ| (no constant term), N/m.
     stitch
         The stitch law; it acts only in positive shear and damages irreversibly.
     """
