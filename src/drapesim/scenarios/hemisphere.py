@@ -435,11 +435,27 @@ class FormingStage:
     """Radius [m] beyond which a node lies under the flat of the blank holder (hole
     radius + edge radius): the region the damping acts on."""
     _damping_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """Flange damping force per node [n, 3] (N) of the current step (sized in build)."""
     areal_density: bool = False
     """The compaction follows the areal density (config tools.compaction_areal_density):
     node J computed at every step, shared with the tools, and the in-plane forces of
-    the energy's J-dependence applied."""
-    """Flange damping force per node [n, 3] (N) of the current step (sized in build)."""
+    the energy's J-dependence applied (switched on by use_areal_density)."""
+
+    def use_areal_density(self, element_count: int, node_area_m2: np.ndarray) -> None:
+        """Switch the areal-density coupling on and size its per-step arrays: the node
+        area ratio J [n] the three tools share, the element ratios [E] and their
+        gradients [E, 2, 3], the corner scratch of the in-plane forces [E, 4, 3], the
+        nodes' area weights 4·A_node [n] (m²) and the summed energy slope [n]."""
+        n = node_area_m2.shape[0]
+        self.areal_density = True
+        ratio = np.ones(n)
+        for contact in (self.punch, self.lower, self.upper):
+            contact.node_area_ratio = ratio  # one array, written once a step
+        self._elem_ratio = np.ones(element_count)
+        self._elem_ratio_gradient = np.zeros((element_count, 2, 3))
+        self._corner_scratch = np.zeros((element_count, 4, 3))
+        self._node_area_weight = 4.0 * node_area_m2
+        self._slope = np.zeros(n)
 
     def blank_holder_force_N(self, t: float) -> float:
         """Schedule in punch displacement, ramped up smoothly during clamping."""
@@ -655,15 +671,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
             else radius_hole + fillet))
     stage._damping_force = np.zeros((n, 3))
     if tools.compaction_areal_density and compaction is not None:
-        stage.areal_density = True
-        ratio = np.ones(n)
-        for contact in (stage.punch, stage.lower, stage.upper):
-            contact.node_area_ratio = ratio  # one array, written once a step
-        stage._elem_ratio = np.ones(model.element_count)
-        stage._elem_ratio_gradient = np.zeros((model.element_count, 2, 3))
-        stage._corner_scratch = np.zeros((model.element_count, 4, 3))
-        stage._node_area_weight = 4.0 * node_area
-        stage._slope = np.zeros(n)
+        stage.use_areal_density(model.element_count, node_area)
     if num.flange_damping_per_s * model.time_step_s > 0.1:
         raise InputError(f"flange damping of {num.flange_damping_per_s:g} /s is too strong for "
                          f"the time step of {model.time_step_s * 1e6:.3g} µs: keep "
