@@ -73,7 +73,7 @@ def configure(package_dir: Path) -> Path | None:
         folder.mkdir(parents=True, exist_ok=True)
         os.utime(folder)  # marks it as the most recently used
         prune(root, folder)
-    except OSError:
+    except (OSError, RuntimeError):  # RuntimeError: no home directory to be found
         return None
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
     return folder
