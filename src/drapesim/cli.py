@@ -140,7 +140,7 @@ def characterise(
                f"{', '.join(summary['tests_rejected']) or 'none'}")
     for r in summary["rejections"]:
         _out.print(f"  {r['file']} ({r['group']}): {r['reason']}")
-    _out.print(f"yarn rotation c1..c5 [N/m]: {coeffs}")
+    _out.print(f"yarn rotation c1..c5 [N/m] of sign(γ)·Σ c_k·|γ|^k: {coeffs}")
     _out.print(f"stitch: slack {st['slack_rad']:.3f} rad, damage onset "
                f"{st['damage_onset_rad']:.3f} rad, failure {st['failure_rad']:.3f} rad, "
                f"peak {st['peak_N_per_m']:.0f} N/m")
