@@ -8,8 +8,7 @@ chose a cache folder (``NUMBA_CACHE_DIR``), drapesim points numba at a folder na
 a digest of its compiled sources (every module with an ``@njit`` function): any change to
 any of them compiles every kernel afresh, and going back to a known version finds its
 kernels again. Changes elsewhere (the command line, the scenarios' orchestration) keep
-the compiled kernels. The newest
-``KEEP`` folders are kept, older ones removed.
+the compiled kernels. The newest ``KEEP`` folders are kept, older ones removed.
 
 This must run before numba is imported (numba reads the variable once); if numba is
 already loaded, nothing changes.
@@ -26,7 +25,6 @@ from pathlib import Path
 KEEP = 4
 """Cache folders (source versions) kept; each holds a few MiB."""
 
-
 KERNEL_MARK = b"@njit"
 """What makes a module part of the digest: it defines numba-compiled functions."""
 
@@ -38,7 +36,8 @@ def source_digest(package_dir: Path) -> str:
     digest = hashlib.sha256()
     for path in sorted(package_dir.rglob("*.py")):
         text = path.read_bytes()
-        if KERNEL_MARK not in text or path.name == Path(__file__).name:
+        # (this file names the mark without defining kernels)
+        if KERNEL_MARK not in text or path.resolve() == Path(__file__).resolve():
             continue
         digest.update(path.relative_to(package_dir).as_posix().encode())
         digest.update(b"\0")

@@ -363,9 +363,8 @@ class ExplicitSolver:
                                            s.scratch_v, s.node_v)),
             stored_J=float(np.sum(self.fields.stored_J)),
             hourglass_J=float(np.sum(self.fields.hourglass_J)),
-            scaled_tension_excess_J=(
-                (1.0 - self.model.yarn_modulus_factor) * float(np.sum(self.fields.tension_J))
-                if self.model.yarn_modulus_factor != 1.0 else 0.0),
+            scaled_tension_excess_J=((1.0 - self.model.yarn_modulus_factor)
+                                     * float(np.sum(self.fields.tension_J))),
             dissipated_J=float(np.sum(s.elem_dissipation)),
             viscous_J=float(np.sum(s.elem_viscous_work)),
             contact_J=contact, tool_work_J=tool_work)

@@ -57,14 +57,19 @@ def agreement_mask(stitched: GroupAverage, unstitched: GroupAverage) -> np.ndarr
     return inside & (np.abs(s - u) <= AGREEMENT_TOLERANCE * scale)
 
 
+def odd_powers(gamma_rad: np.ndarray, degree: int = YARN_DEGREE) -> np.ndarray:
+    """sign(γ)·|γ|^k for k = 1..degree, shape [len(γ), degree]: the basis of the yarn
+    polynomial as the kernels evaluate it (kernels.laws.poly_value)."""
+    magnitude = np.abs(gamma_rad)
+    return np.stack([np.sign(gamma_rad) * magnitude**k for k in range(1, degree + 1)],
+                    axis=1)
+
+
 def fit_yarn_polynomial(gamma_rad: np.ndarray, fnorm_N_per_m: np.ndarray,
                         degree: int = YARN_DEGREE) -> np.ndarray:
     """Least-squares c_1..c_degree of sign(γ)·Σ c_k |γ|^k (no constant term), N/m:
     points of both shear directions fit one odd curve."""
-    magnitude = np.abs(gamma_rad)
-    vander = np.stack([np.sign(gamma_rad) * magnitude**k for k in range(1, degree + 1)],
-                      axis=1)
-    coeffs, *_ = np.linalg.lstsq(vander, fnorm_N_per_m, rcond=None)
+    coeffs, *_ = np.linalg.lstsq(odd_powers(gamma_rad, degree), fnorm_N_per_m, rcond=None)
     return coeffs
 
 
@@ -145,10 +150,7 @@ def decompose(averages: dict[tuple[str, bool], GroupAverage]) -> Decomposition:
             "rotation in both shear directions; the manifest needs stitched and unstitched "
             "tests in both directions (spec §2)")
     coeffs = fit_yarn_polynomial(gamma_pts, fnorm_pts)
-    magnitude = np.abs(pos.shear_rad)
-    yarn = np.sign(pos.shear_rad) * np.polynomial.polynomial.polyval(magnitude,
-                                                                     [0.0, *coeffs])
-    residual = pos.fnorm_N_per_m - yarn
+    residual = pos.fnorm_N_per_m - odd_powers(pos.shear_rad, coeffs.size) @ coeffs
     stitch = fit_stitch(pos.shear_rad, residual)
     law = ncf_law(coeffs, stitch)
     try:
