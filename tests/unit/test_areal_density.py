@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from drapesim import api
+from drapesim.contact.shapes import HoledPlaten, Pose, Tool
 from drapesim.kernels.contact import element_area_ratios, rigid_contact
 from drapesim.materials import load_material
 from drapesim.solver import ExplicitSolver, HeldNodes
-from drapesim.tools import HoledPlaten
 
 COMPACTION = load_material("fcim359").compaction
 
@@ -20,7 +20,7 @@ COMPACTION = load_material("fcim359").compaction
 def _press(distance_m, ratio, area=1e-4):
     """Normal force [N], energy [J] and ∂E/∂J [J] of one node at ``distance_m`` from a
     platen, with area ratio J = ``ratio``."""
-    platen = HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, face_z_m=0.0, facing=1)
+    platen = Tool(HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, facing=1), Pose())
     x = np.array([[0.1, 0.0, distance_m]])
     d, nrm = np.zeros(1), np.zeros((1, 3))
     platen.distance(x, 0.0, d, nrm)

@@ -6,6 +6,7 @@ import numba
 import numpy as np
 import pytest
 
+from drapesim.contact.shapes import HoledPlaten, Pose, Tool
 from drapesim.kernels.contact import (
     compaction_cap_thicknesses,
     compaction_normal,
@@ -26,7 +27,6 @@ from drapesim.kernels.plyply import (
     scatter_plyply_lists,
 )
 from drapesim.materials import load_material
-from drapesim.tools import HoledPlaten
 
 DT = 1e-7
 MASS = 1e-6
@@ -34,7 +34,7 @@ MASS = 1e-6
 
 def _contact(x, v, mu, friction_force=None, alpha=0.1, damping=0.0, offset=0.2e-3,
              compaction=None, area=1e-4):
-    platen = HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, face_z_m=0.0, facing=1)
+    platen = Tool(HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, facing=1), Pose())
     n = len(x)
     d = np.zeros(n)
     nrm = np.zeros((n, 3))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drapesim.contact.shapes import HoledPlaten, Pose, Tool
 from drapesim.kernels.contact import implicit_normal_correction, rigid_contact
 from drapesim.kernels.plyply import (
     MAX_ACTIVE,
@@ -17,7 +18,6 @@ from drapesim.kernels.plyply import (
     plyply_implicit_impulses,
     scatter_plyply,
 )
-from drapesim.tools import HoledPlaten
 
 PENALTY_DT = 1e-7
 """The step the penalties are taken at (k = α·m/Δt²); the runs below take ten times it."""
@@ -28,7 +28,7 @@ ALPHA = 0.1
 def _press_on_platen(steps, implicit, force_N=1.0):
     """One node pushed onto the lower platen by a constant force, at ten times the
     penalty's step: kΔt²/m = 10, beyond the explicit limit of 4."""
-    platen = HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, face_z_m=0.0, facing=1)
+    platen = Tool(HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, facing=1), Pose())
     dt = 10 * PENALTY_DT
     offset = 0.2e-3
     x = np.array([[0.1, 0.0, offset]])
@@ -188,7 +188,7 @@ def test_implicit_compaction_books_its_dissipation():
 
     law_of = load_material("fcim359").compaction
     law = law_of.kernel_args()
-    platen = HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, face_z_m=0.0, facing=1)
+    platen = Tool(HoledPlaten(hole_radius_m=0.05, fillet_radius_m=0.005, facing=1), Pose())
     dt = np.sqrt(10.0) * PENALTY_DT
     offset = 0.5 * law_of.free_thickness_m
     x = np.array([[0.1, 0.0, offset]])
