@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import difflib
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -36,6 +36,62 @@ class ToolsSection(_Strict):
         "reference area J < 1) it holds 1/J times the fibres per area, so it is thicker "
         "at a given pressure and takes more of the blank-holder force; the conjugate "
         "in-plane force is applied (docs/model.md)")
+
+
+TOOL_SHAPES = ("hemisphere", "cylinder", "box", "stl")
+TOOL_ROLES = ("punch", "die", "blank_holder")
+
+
+class ToolEntry(_Strict):
+    """One rigid tool of ``[[tool]]``: a role, a shape kind with its own fields and its
+    place in the blank plane. A punch given here replaces the hemisphere of [tools]; it
+    moves along −z by the stroke, its lowest point starting on the top ply (the die and
+    the blank holder still come from [tools])."""
+
+    role: Literal["punch", "die", "blank_holder"] = Field(
+        description="what the tool does: punch (displacement-controlled by the stroke), "
+        "die or blank_holder (not yet as [[tool]]: they come from [tools])")
+    shape: Literal["hemisphere", "cylinder", "box", "stl"] = Field(
+        description="hemisphere (on a shank: diameter_mm), cylinder (flat end: diameter_mm, "
+        "length_mm), box (size_mm = [x, y, z]) or stl (a closed triangulated surface "
+        "in file, STL or OBJ)")
+    diameter_mm: float | None = Field(default=None, gt=0.0, le=2000.0)
+    length_mm: float | None = Field(default=None, gt=0.0, le=2000.0)
+    size_mm: list[float] | None = Field(default=None, min_length=3, max_length=3)
+    file: str | None = Field(default=None, description="surface file (STL or OBJ), "
+                             "relative to the configuration file's folder")
+    units: Literal["mm", "m"] = Field(default="mm", description="units of the file's "
+                                      "coordinates")
+    grid_mm: float = Field(default=0.5, gt=0.0, le=10.0, description="spacing of the "
+                           "signed-distance grid of a surface file (finer than the "
+                           "tool's smallest radius)")
+    axis_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0], min_length=2,
+                                 max_length=2, description="x, y of the tool's axis (its "
+                                 "local origin) over the blank, whose centre is 0, 0; for "
+                                 "a surface file the file's own x, y are kept and this "
+                                 "shifts them")
+
+    @model_validator(mode="after")
+    def _fields_of_the_shape(self):
+        needs = {"hemisphere": ("diameter_mm",), "cylinder": ("diameter_mm", "length_mm"),
+                 "box": ("size_mm",), "stl": ("file",)}[self.shape]
+        for name in needs:
+            if getattr(self, name) is None:
+                raise ValueError(f"a tool of shape {self.shape} needs {name}")
+        allowed = set(needs) | {"role", "shape", "axis_mm"} | (
+            {"units", "grid_mm"} if self.shape == "stl" else set())
+        # (a field at its default says nothing: a dumped and reloaded entry has them all)
+        extra = sorted(n for n, f in type(self).model_fields.items()
+                       if n not in allowed and getattr(self, n) != f.get_default(
+                           call_default_factory=True))
+        if extra:
+            raise ValueError(f"{', '.join(extra)}: not a field of a tool of shape {self.shape}")
+        if self.size_mm is not None and not all(v > 0 for v in self.size_mm):
+            raise ValueError("size_mm needs three positive edge lengths")
+        if self.role != "punch":
+            raise ValueError(f"a {self.role} cannot be given as [[tool]] yet: the die and "
+                             "the blank holder are the holed platens of [tools]")
+        return self
 
 
 class ProcessSection(_Strict):
@@ -214,13 +270,21 @@ class FormConfig(_Strict):
     numerics: NumericsSection = NumericsSection()
     defects: DefectsSection = DefectsSection()
     checkpoint: CheckpointSection = CheckpointSection()
+    tool: list[ToolEntry] = Field(default_factory=list, description="tools given by "
+                                  "shape ([[tool]]); today a punch, replacing [tools]' "
+                                  "hemisphere")
 
     @model_validator(mode="after")
     def _geometry(self):
         t = self.tools
         if t.hole_edge_radius_mm >= 0.5 * t.hole_diameter_mm:
             raise ValueError("tools.hole_edge_radius_mm must be smaller than the hole radius")
-        if t.punch_diameter_mm >= t.hole_diameter_mm:
+        roles = [entry.role for entry in self.tool]
+        for role in set(roles):
+            if roles.count(role) > 1:
+                raise ValueError(f"[[tool]] gives {roles.count(role)} tools of role {role}; "
+                                 "one is expected")
+        if "punch" not in roles and t.punch_diameter_mm >= t.hole_diameter_mm:
             raise ValueError(f"the punch ({t.punch_diameter_mm:g} mm) must fit through the "
                              f"hole ({t.hole_diameter_mm:g} mm)")
         if t.hole_diameter_mm >= self.blank.size_mm:
@@ -237,7 +301,9 @@ class FormConfig(_Strict):
 def load_form_config(path=None):
     """The forming configuration: built-in defaults (the reference case) or a TOML file.
 
-    Returns (config, folder relative to which a [material] file is resolved).
+    Returns (config, folder relative to which a [material] file is resolved). The
+    surface files of [[tool]] come back as absolute paths, resolved against the file's
+    folder.
     """
     from pathlib import Path
 
@@ -246,7 +312,12 @@ def load_form_config(path=None):
     if path is None:
         return FormConfig(), Path.cwd()
     path = Path(path)
-    return validate(FormConfig, read_toml(path), path), path.parent
+    config = validate(FormConfig, read_toml(path), path)
+    if any(entry.file is not None for entry in config.tool):
+        tools = [entry.model_copy(update={"file": str((path.parent / entry.file).resolve())})
+                 if entry.file is not None else entry for entry in config.tool]
+        config = config.model_copy(update={"tool": tools})
+    return config, path.parent
 
 
 def with_overrides(config: FormConfig, **dotted) -> FormConfig:

@@ -97,6 +97,38 @@ class CylinderCap:
         return self.centre + self.radius_m * self.pole
 
 
+@dataclass(frozen=True)
+class ToolSurface:
+    """Any rigid tool (drapesim.contact.shapes.Tool) as a surface for the net: its signed
+    distance and normal at zero offset; the net may cover the part that faces the
+    blank, where the outward normal has a component along ``pole`` (the unit direction
+    from the tool towards the blank it meets: −z for a punch coming down). Past a
+    vertical wall or an equator it stops. ``apex`` is the first contact point: the
+    tool's lowest point on its axis, put onto the surface."""
+
+    tool: object
+    pole: np.ndarray
+    axis_xy: tuple[float, float] = (0.0, 0.0)
+    FACING = 1e-6
+    """Smallest normal component along the pole of a surface the net may cover."""
+
+    def distance(self, p):
+        return self.tool.point_distance(p)
+
+    def reaches(self, p):
+        _, normal = self.tool.point_distance(p)
+        return float(normal @ self.pole) > self.FACING
+
+    @property
+    def apex(self) -> np.ndarray:
+        pole = np.asarray(self.pole, dtype=float)
+        low = self.tool.support(pole)
+        # the axis through (x, y) at the support's height along the pole
+        p = np.array([self.axis_xy[0], self.axis_xy[1], 0.0])
+        p = p + (low - float(p @ pole)) * pole
+        return _onto(self, p)
+
+
 @dataclass
 class Net:
     """A draped net: indices [p], positions [p, 3] (m; NaN off the tool), on_tool [p]

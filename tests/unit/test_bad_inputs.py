@@ -54,6 +54,21 @@ def _config(tmp: Path, text: str) -> list[str]:
     return ["form", str(tmp / "c.toml"), "--out", str(tmp / "out"), "--no-progress"]
 
 
+def _stl_config(edit):
+    """The tiny config with the shipped STL punch, its vertices and triangles edited by
+    ``edit(vertices, triangles) -> (vertices, triangles)``, written as punch.stl."""
+    def make(tmp: Path) -> list[str]:
+        import meshio
+
+        mesh = meshio.read(Path(__file__).resolve().parents[2] / "examples"
+                           / "hemisphere_punch.stl")
+        v, t = edit(mesh.points, mesh.cells_dict["triangle"])
+        meshio.write(tmp / "punch.stl", meshio.Mesh(v, [("triangle", t)]), binary=True)
+        return _config(tmp, GOOD_CONFIG + '[[tool]]\nrole = "punch"\nshape = "stl"\n'
+                                          'file = "punch.stl"\n')
+    return make
+
+
 def _replace_config(old: str, new: str):
     assert old in GOOD_CONFIG
     return lambda tmp: _config(tmp, GOOD_CONFIG.replace(old, new))
@@ -180,6 +195,31 @@ CASES = {
                                        ["c.toml", "material", "not both"]),
     "config: material file missing": (_add_config('[material]\nfile = "nope.toml"\n'),
                                       ["nope.toml", "not found"]),
+    "config: tool surface file missing": (
+        _add_config('[[tool]]\nrole = "punch"\nshape = "stl"\nfile = "nope.stl"\n'),
+        ["nope.stl", "no such file"]),
+    "config: tool surface open": (_stl_config(lambda v, t: (v, t[1:])),
+                                  ["punch.stl", "not closed"]),
+    "config: tool surface inside out": (_stl_config(lambda v, t: (v, t[:, ::-1])),
+                                        ["punch.stl", "point into the solid"]),
+    "config: tool surface in metres": (_stl_config(lambda v, t: (v * 1e-3, t)),
+                                       ["punch.stl", "looks like metres"]),
+    "config: tool without its shape's field": (
+        _add_config('[[tool]]\nrole = "punch"\nshape = "cylinder"\ndiameter_mm = 80.0\n'),
+        ["c.toml", "tool", "needs length_mm"]),
+    "config: tool field of another shape": (
+        _add_config('[[tool]]\nrole = "punch"\nshape = "hemisphere"\ndiameter_mm = 80.0\n'
+                    'size_mm = [1.0, 2.0, 3.0]\n'),
+        ["c.toml", "size_mm", "not a field of a tool of shape hemisphere"]),
+    "config: two punches": (
+        _add_config('[[tool]]\nrole = "punch"\nshape = "hemisphere"\ndiameter_mm = 80.0\n'
+                    '[[tool]]\nrole = "punch"\nshape = "hemisphere"\ndiameter_mm = 90.0\n'),
+        ["c.toml", "2 tools of role punch"]),
+    "config: a die as [[tool]]": (
+        _add_config('[[tool]]\nrole = "die"\nshape = "box"\nsize_mm = [1.0, 2.0, 3.0]\n'),
+        ["c.toml", "die cannot be given", "[tools]"]),
+    "config: STL punch too wide for the hole": (
+        _stl_config(lambda v, t: (v * 1.1, t)), ["field 'tool'", "110 mm", "does not fit through"]),
     "config: not TOML": (lambda tmp: _config(tmp, "[mesh\nelement_size_mm = 2\n"),
                          ["c.toml", "not valid TOML"]),
     "config: file missing": (_args("form", "{tmp}/none.toml", "--out", "{tmp}/out"),

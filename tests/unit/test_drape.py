@@ -223,3 +223,26 @@ def test_the_report_shows_a_drape_beside_the_forming_result(tmp_path):
     bad = CliRunner().invoke(app, ["report", str(run), "--drape", str(tmp_path)])
     assert bad.exit_code == 2 and "not a drapesim drape folder" in bad.stderr
     assert not (run / "report.html").exists()
+
+
+def test_the_stl_hemisphere_gives_the_analytic_net_within_half_a_degree():
+    # the shipped triangulated punch (128 × 40 facets, within 25 µm of the sphere),
+    # through the [[tool]] table as `drapesim drape` reads it
+    from pathlib import Path
+
+    stl = Path(__file__).resolve().parents[2] / "examples" / "hemisphere_punch.stl"
+    config = FormConfig.model_validate(
+        {"tool": [{"role": "punch", "shape": "stl", "file": str(stl)}]})
+    fabric = load_material("fcim359")
+    surface = scenario.punch_surface(config)
+    np.testing.assert_allclose(surface.apex, [0.0, 0.0, -R], atol=1e-6)
+    (stl_net, _), _ = scenario.drape_plies(config, fabric, surface=surface)
+    (net, _), _ = scenario.drape_plies(FormConfig(), fabric)
+    both = stl_net.on_tool & net.on_tool & np.isfinite(stl_net.shear_deg) \
+        & np.isfinite(net.shear_deg)
+    # the same nodes reach the tool, but for the rim just at the equator
+    assert both.sum() >= 0.95 * net.on_tool.sum()
+    assert np.max(np.abs(stl_net.shear_deg[both] - net.shear_deg[both])) < 0.5
+    # and every placed node lies on the triangulated surface
+    d = np.array([surface.distance(p)[0] for p in stl_net.xyz_m[stl_net.on_tool]])
+    assert np.abs(d).max() < 1e-9

@@ -155,3 +155,44 @@ def test_form_refuses_the_yarn_stiffness_scaling_with_the_stiff_penalty(tmp_path
     penalty = FormConfig.model_validate({"tools": {"fabric_compaction": False}})
     assert yarn_modulus_factor(penalty, load_material("fcim359")) == 1.0
     assert yarn_modulus_factor(FormConfig(), load_material("fcim359")) == 0.1
+
+
+def test_a_punch_read_from_stl_runs_like_the_analytic_one_and_travels_with_the_run(
+        tmp_path, tiny_forming_config):
+    import shutil
+    import tomllib
+    from pathlib import Path
+
+    from drapesim.scenarios.hemisphere import _inputs_digest
+
+    stl = Path(__file__).resolve().parents[2] / "examples" / "hemisphere_punch.stl"
+    folder = tmp_path / "case"
+    folder.mkdir()
+    shutil.copyfile(stl, folder / "punch.stl")
+    cfg = folder / "stl.toml"
+    cfg.write_text(tiny_forming_config.read_text()
+                   + '\n[[tool]]\nrole = "punch"\nshape = "stl"\nfile = "punch.stl"\n')
+    runs = {}
+    for name, path in (("stl", cfg), ("analytic", tiny_forming_config)):
+        out = tmp_path / name
+        result = CliRunner().invoke(app, ["form", str(path), "--out", str(out),
+                                          "--no-progress"])
+        assert result.exit_code == 0, result.output
+        runs[name] = json.loads((out / "summary.json").read_text())
+    out = tmp_path / "stl"
+    # the run keeps its own copy of the surface and its config names that copy
+    assert (out / "tool_punch.stl").read_bytes() == stl.read_bytes()
+    written = tomllib.loads((out / "config.toml").read_text())
+    assert written["tool"][0]["file"] == "tool_punch.stl"
+    assert "tool" not in tomllib.loads((tmp_path / "analytic" / "config.toml").read_text())
+    # within the facets' 25 µm the same forming: shear statistics within 0.2°, force 2 %
+    a, b = runs["stl"]["frames"][-1], runs["analytic"]["frames"][-1]
+    for pa, pb in zip(a["plies"], b["plies"], strict=True):
+        for key, value in pb["shear_deg"].items():
+            assert abs(pa["shear_deg"][key] - value) < 0.2, key
+    assert a["punch_force_N"] == pytest.approx(b["punch_force_N"], rel=0.02)
+    # the inputs' digest (what --resume checks) covers the surface file
+    before = _inputs_digest(out)
+    with (out / "tool_punch.stl").open("ab") as f:
+        f.write(b"\0")
+    assert _inputs_digest(out) != before

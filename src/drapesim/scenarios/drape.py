@@ -19,6 +19,7 @@ from drapesim.config import FormConfig
 from drapesim.drape import (
     Net,
     SphereCap,
+    ToolSurface,
     drape_net,
     min_energy_pre_shear_deg,
     net_shear_energy_J,
@@ -37,17 +38,55 @@ def net_spacing_mm(config: FormConfig) -> tuple[float, int]:
     return config.blank.size_mm / cells, cells
 
 
-def punch_surface(config: FormConfig) -> SphereCap:
-    radius = 0.5 * config.tools.punch_diameter_mm * 1e-3
-    return SphereCap(centre=np.array([0.0, 0.0, 0.0]), radius_m=radius,
-                     pole=np.array([0.0, 0.0, -1.0]))
+def punch_surface(config: FormConfig):
+    """The punch at the end of its stroke, as a drape surface: the hemisphere of
+    [tools] as the exact SphereCap; a [[tool]] punch as a ToolSurface, placed as
+    `drapesim form` places it with its lowest point at z = −stroke."""
+    entry = next((e for e in config.tool if e.role == "punch"), None)
+    if entry is None:
+        radius = 0.5 * config.tools.punch_diameter_mm * 1e-3
+        return SphereCap(centre=np.array([0.0, 0.0, 0.0]), radius_m=radius,
+                         pole=np.array([0.0, 0.0, -1.0]))
+    from drapesim.contact.shapes import Pose, Tool
+    from drapesim.scenarios.hemisphere import punch_shape_of
+
+    shape, xy, _ = punch_shape_of(config)
+    low = -config.process.punch_stroke_mm * 1e-3
+    tool = Tool(shape, Pose((xy[0], xy[1], low + shape.support_local((0.0, 0.0, -1.0)))),
+                name="punch")
+    return ToolSurface(tool, pole=np.array([0.0, 0.0, -1.0]), axis_xy=xy)
+
+
+def punch_description(config: FormConfig) -> str:
+    """The punch in words, for the summary."""
+    entry = next((e for e in config.tool if e.role == "punch"), None)
+    if entry is None:
+        return f"hemisphere of {config.tools.punch_diameter_mm:g} mm"
+    if entry.shape == "stl":
+        return f"{entry.shape} punch ({Path(entry.file).name})"
+    return f"{entry.shape} punch"
 
 
 def drape_plies(config: FormConfig, fabric: Fabric, *, pre_shear_deg: float = 0.0,
-                min_energy: bool = False) -> tuple[list[Net], float]:
-    """One net per ply and the wall time of the draping alone (s)."""
+                min_energy: bool = False, surface=None) -> tuple[list[Net], float]:
+    """One net per ply and the wall time of the draping alone (s), on ``surface`` (by
+    default the configuration's punch_surface)."""
+    import numba
+
     spacing_mm, cells = net_spacing_mm(config)
-    surface = punch_surface(config)
+    surface = punch_surface(config) if surface is None else surface
+    # the net asks the tool one point at a time: on one thread a call does not wait
+    # for the others to wake (on a loaded machine that made the drape ten times slower)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return _drape_plies(config, fabric, surface, spacing_mm, cells, pre_shear_deg,
+                            min_energy)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def _drape_plies(config, fabric, surface, spacing_mm, cells, pre_shear_deg, min_energy):
     start = surface.apex
     nets = []
     wall0 = time.perf_counter()
@@ -92,9 +131,15 @@ def run(config: FormConfig, fabric: Fabric, out: Path, *, pre_shear_deg: float =
     from drapesim.post.maps import top_view_map
     from drapesim.post.statistics import shear_statistics
 
+    surface = punch_surface(config)
     nets, wall_s = drape_plies(config, fabric, pre_shear_deg=pre_shear_deg,
-                               min_energy=min_energy)
-    radius_mm = 0.5 * config.tools.punch_diameter_mm
+                               min_energy=min_energy, surface=surface)
+    if isinstance(surface, SphereCap):
+        radius_mm = 1e3 * surface.radius_m
+    else:
+        from drapesim.scenarios.hemisphere import punch_radius_m
+
+        radius_mm = 1e3 * punch_radius_m(surface.tool.shape, surface.axis_xy)
     plies = []
     for k, net in enumerate(nets, start=1):
         write_text(out / f"grid_ply{k}.csv", drape_csv(net))
@@ -118,7 +163,7 @@ def run(config: FormConfig, fabric: Fabric, out: Path, *, pre_shear_deg: float =
                       "shear_energy_J": net_shear_energy_J(net, fabric.shear)})
     summary = {"method": "min-energy" if min_energy else "kinematic",
                "spacing_mm": nets[0].spacing_m * 1e3,
-               "tool": f"hemisphere of {config.tools.punch_diameter_mm:g} mm",
+               "tool": punch_description(config),
                "material": fabric.name, "wall_s": wall_s, "plies": plies}
     write_json(out / "summary.json", summary)
     return summary

@@ -301,11 +301,13 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     """Meshes, model, tools and stage of a forming configuration."""
     t = fabric.thickness_m
     tools = config.tools
-    if tools.punch_diameter_mm + 2 * config.blank.plies * t * 1e3 >= tools.hole_diameter_mm:
-        raise InputError(f"the punch ({tools.punch_diameter_mm:g} mm) with "
+    punch_shape, punch_xy_m, punch_field = punch_shape_of(config)
+    reach_mm = 2e3 * punch_radius_m(punch_shape, punch_xy_m)
+    if reach_mm + 2 * config.blank.plies * t * 1e3 >= tools.hole_diameter_mm:
+        raise InputError(f"the punch ({reach_mm:g} mm across its axis) with "
                          f"{config.blank.plies} plies of {t * 1e3:g} mm does not fit "
                          f"through the {tools.hole_diameter_mm:g} mm hole",
-                         field="tools.punch_diameter_mm")
+                         field=punch_field)
     h = config.mesh.element_size_mm * 1e-3
     size = config.blank.size_mm * 1e-3
     n_plies = config.blank.plies
@@ -332,8 +334,10 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     n = model.node_count
     radius_hole = 0.5 * tools.hole_diameter_mm * 1e-3
     fillet = tools.hole_edge_radius_mm * 1e-3
-    punch = Tool(HemisphericalPunch(radius_m=0.5 * tools.punch_diameter_mm * 1e-3, axis=-1),
-                 Pose((0.0, 0.0, stack_top_m)), name="punch")
+    # the punch's lowest point starts on the top ply (for the hemisphere: its apex)
+    punch = Tool(punch_shape, Pose((punch_xy_m[0], punch_xy_m[1],
+                                    stack_top_m + punch_shape.support_local((0.0, 0.0, -1.0)))),
+                 name="punch")
     lower = Tool(HoledPlaten(radius_hole, fillet, facing=1), Pose((0.0, 0.0, 0.0)),
                  name="lower platen")
     upper = Tool(HoledPlaten(radius_hole, fillet, facing=-1), Pose((0.0, 0.0, stack_top_m)),
@@ -394,6 +398,46 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     return FormingSetup(config, fabric, model, stage, motion,
                         [(int(a), int(b)) for a, b in zip(e_off[:-1], e_off[1:], strict=True)],
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
+
+
+def punch_shape_of(config: FormConfig):
+    """(shape, (x, y) of its origin [m], the config field it comes from) of the punch:
+    the [[tool]] of role punch, else [tools]' hemisphere (apex down)."""
+    from drapesim.contact.shapes import Box, Cylinder
+    from drapesim.contact.surface_mesh import TriangulatedSurface
+
+    entry = next((e for e in config.tool if e.role == "punch"), None)
+    if entry is None:
+        return (HemisphericalPunch(radius_m=0.5 * config.tools.punch_diameter_mm * 1e-3,
+                                   axis=-1), (0.0, 0.0), "tools.punch_diameter_mm")
+    xy = (entry.axis_mm[0] * 1e-3, entry.axis_mm[1] * 1e-3)
+    if entry.shape == "hemisphere":
+        shape = HemisphericalPunch(radius_m=0.5 * entry.diameter_mm * 1e-3, axis=-1)
+    elif entry.shape == "cylinder":
+        shape = Cylinder(radius_m=0.5 * entry.diameter_mm * 1e-3, length_m=entry.length_mm * 1e-3)
+    elif entry.shape == "box":
+        shape = Box(size_m=tuple(v * 1e-3 for v in entry.size_mm))
+    else:
+        shape = TriangulatedSurface.from_file(entry.file, units=entry.units,
+                                              grid_spacing_m=entry.grid_mm * 1e-3)
+    return shape, xy, "tool"
+
+
+def punch_radius_m(shape, xy_m) -> float:
+    """Largest distance of the punch from the press axis through the hole's centre
+    [m], for the check that it fits through the hole."""
+    from drapesim.contact.shapes import Box, Cylinder
+    from drapesim.contact.surface_mesh import TriangulatedSurface
+
+    if isinstance(shape, TriangulatedSurface):
+        v = shape.vertices_m[:, :2] + np.asarray(xy_m)
+        return float(np.sqrt((v * v).sum(axis=1)).max())
+    offset = math.hypot(*xy_m)
+    if isinstance(shape, Box):
+        return offset + 0.5 * math.hypot(shape.size_m[0], shape.size_m[1])
+    if isinstance(shape, (Cylinder, HemisphericalPunch)):
+        return offset + shape.radius_m
+    raise TypeError(f"no radius for a punch of {type(shape).__name__}")
 
 
 GEOMETRY_MARGIN = 0.1
@@ -504,15 +548,33 @@ def region_shear(ply_shear_deg: np.ndarray, reference_centres_m: np.ndarray,
                                      "max": float(np.max(c))}}
 
 
+def run_tool_files(config: FormConfig) -> list[tuple[str, str]]:
+    """(name in the run folder, source path) of each surface file the tools read: a run
+    keeps a copy beside its results (tool_<role>.<ext>), so that it resumes and reruns
+    without the original."""
+    from pathlib import Path
+
+    return [(f"tool_{e.role}{Path(e.file).suffix.lower()}", e.file)
+            for e in config.tool if e.file is not None]
+
+
 def render_run_inputs(config: FormConfig, fabric: Fabric) -> tuple[str, str]:
-    """Texts of config.toml (the resolved configuration: what reruns the case) and
-    material.toml (the material as used), in the order of RUN_INPUTS."""
+    """Texts of config.toml (the resolved configuration: what reruns the case, its tool
+    files named by their copies in the run folder) and material.toml (the material as
+    used), in the order of RUN_INPUTS."""
     import tomli_w
 
     from drapesim.materials import fabric_to_toml
 
-    return ("# resolved configuration of this run (drapesim form)\n"
-            + tomli_w.dumps(resolved_config(config, fabric).model_dump(exclude_none=True)),
+    data = resolved_config(config, fabric).model_dump(exclude_none=True)
+    if not config.tool:
+        data.pop("tool")  # (the files of runs without [[tool]] stay as they were)
+    else:
+        copies = iter(run_tool_files(config))
+        for entry in data["tool"]:
+            if "file" in entry:
+                entry["file"] = next(copies)[0]
+    return ("# resolved configuration of this run (drapesim form)\n" + tomli_w.dumps(data),
             fabric_to_toml(fabric))
 
 
@@ -549,9 +611,14 @@ one resumes with this value, not with today's default."""
 
 
 def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
-    """The run's inputs (render_run_inputs) beside its results."""
+    """The run's inputs (render_run_inputs) and copies of its tool files beside its
+    results."""
+    import shutil
+
     from drapesim.io.results import write_text
 
+    for name, source in run_tool_files(config):
+        shutil.copyfile(source, out / name)
     for name, text in zip(RUN_INPUTS, render_run_inputs(config, fabric), strict=True):
         write_text(out / name, text)
 
@@ -770,13 +837,30 @@ def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
     except (InputError, OSError):
         return False
     return on_disk == meta.get("inputs_sha256") == text_digest(
-        *render_run_inputs(config, fabric))
+        *render_run_inputs(config, fabric),
+        *(_file_sha256(source) for _, source in run_tool_files(config)))
 
 
 def _inputs_digest(out) -> str:
+    """Digest of the run's config.toml, material.toml and the tool files the config
+    names (their SHA-256)."""
+    import tomllib
+
     from drapesim.checkpoint import text_digest
 
-    return text_digest(*((out / n).read_text(encoding="utf-8") for n in RUN_INPUTS))
+    texts = [(out / n).read_text(encoding="utf-8") for n in RUN_INPUTS]
+    files = [out / e["file"] for e in tomllib.loads(texts[0]).get("tool", []) if "file" in e]
+    return text_digest(*texts, *(_file_sha256(f) for f in files))
+
+
+def _file_sha256(path) -> str:
+    import hashlib
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("a tool file of the run is missing (needed to resume)", path=path)
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _describers(su: FormingSetup):
