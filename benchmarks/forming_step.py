@@ -92,7 +92,7 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         s.node_ext_force[:] = 0.0
         _timed(parts, "tools", _apply_tools, solver, setup, t, args)
         _timed(parts, "ply-ply", stage.apply_plyply, solver)
-        stage._reaction_N = -float(np.sum(stage.upper.force_z))
+        stage._reaction_N = -float(np.sum(stage.upper.force_along))
         _timed(parts, "update", solver.advance)
         # the blank holder's update and, with yarn stiffness scaling, the implicit
         # normal contact

@@ -588,6 +588,33 @@ def drape(
                f"{summary['wall_s']:.2f} s; results in {out}")
 
 
+class Template(StrEnum):
+    hemisphere = "hemisphere"
+
+
+@app.command()
+@user_errors
+def init(
+    case: Annotated[Template, typer.Argument(help="The case to start from.")],
+    target: Annotated[Path, typer.Argument(help="Configuration file to write (TOML).")],
+    overwrite: Annotated[bool, typer.Option(
+        "--overwrite", help="Replace an existing file.")] = False,
+):
+    """Write a commented forming configuration: every key at its default, with what it
+    means (edit it, then: drapesim form TARGET)."""
+    from drapesim.io.results import write_text
+    from drapesim.templates import render_template
+
+    if target.suffix.lower() != ".toml":
+        raise InputError("the configuration file must end in .toml", path=target)
+    if target.exists() and not overwrite:
+        raise InputError("exists already (--overwrite replaces it)", path=target)
+    if not target.parent.is_dir():
+        raise InputError("its folder does not exist", path=target)
+    write_text(target, render_template(case.value))
+    _out.print(f"wrote {target}; run: drapesim form {target}")
+
+
 @app.command()
 @user_errors
 def material(

@@ -65,6 +65,10 @@ class ToolEntry(_Strict):
     grid_mm: float = Field(default=0.5, gt=0.0, le=10.0, description="spacing of the "
                            "signed-distance grid of a surface file (finer than the "
                            "tool's smallest radius)")
+    stroke_direction: list[float] = Field(
+        default_factory=lambda: [0.0, 0.0, -1.0], min_length=3, max_length=3,
+        description="direction the punch travels by the stroke (normalised; it must have a "
+        "downward component): [0, 0, -1] is the press axis")
     axis_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0], min_length=2,
                                  max_length=2, description="x, y of the tool's axis (its "
                                  "local origin) over the blank, whose centre is 0, 0; for "
@@ -78,7 +82,7 @@ class ToolEntry(_Strict):
         for name in needs:
             if getattr(self, name) is None:
                 raise ValueError(f"a tool of shape {self.shape} needs {name}")
-        allowed = set(needs) | {"role", "shape", "axis_mm"} | (
+        allowed = set(needs) | {"role", "shape", "axis_mm", "stroke_direction"} | (
             {"units", "grid_mm"} if self.shape == "stl" else set())
         # (a field at its default says nothing: a dumped and reloaded entry has them all)
         extra = sorted(n for n, f in type(self).model_fields.items()
@@ -86,6 +90,11 @@ class ToolEntry(_Strict):
                            call_default_factory=True))
         if extra:
             raise ValueError(f"{', '.join(extra)}: not a field of a tool of shape {self.shape}")
+        d = self.stroke_direction
+        length = sum(v * v for v in d) ** 0.5
+        if not length > 0 or d[2] / length > -0.1:
+            raise ValueError("stroke_direction must point down into the blank (its z "
+                             f"component below -0.1 of its length; got {d})")
         if self.size_mm is not None and not all(v > 0 for v in self.size_mm):
             raise ValueError("size_mm needs three positive edge lengths")
         if self.role != "punch":

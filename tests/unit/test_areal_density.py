@@ -14,6 +14,9 @@ from drapesim.kernels.contact import element_area_ratios, rigid_contact
 from drapesim.materials import load_material
 from drapesim.solver import ExplicitSolver, HeldNodes
 
+Z_AXIS = np.array([0.0, 0.0, 1.0])
+"""The direction of the reference tools' motion."""
+
 COMPACTION = load_material("fcim359").compaction
 
 
@@ -28,7 +31,8 @@ def _press(distance_m, ratio, area=1e-4):
     ff, fn, ext, fz, work, loss, damp, pen, stiff, push, slope = out
     rigid_contact(d, nrm, np.zeros((1, 3)), np.full(1, 1e-6), np.full(1, area),
                   np.zeros(1), np.full(1, ratio), np.ones(1, np.uint8), 0.0,
-                  COMPACTION.kernel_args(), 1e-12, 1e-12, 0.0, 0.0, 0.0, 1e-7, 1e-7, np.inf,
+                  COMPACTION.kernel_args(), 1e-12, 1e-12, 0.0, 0.0, Z_AXIS, 0.0, 1e-7, 1e-7,
+                  np.inf,
                   ff, fn, ext, fz, work, loss, damp, pen, stiff, push, slope)
     return fn[0], pen[0], slope[0]
 

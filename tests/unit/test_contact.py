@@ -28,6 +28,9 @@ from drapesim.kernels.plyply import (
 )
 from drapesim.materials import load_material
 
+Z_AXIS = np.array([0.0, 0.0, 1.0])
+"""The direction of the reference tools' motion."""
+
 DT = 1e-7
 MASS = 1e-6
 
@@ -48,7 +51,7 @@ def _contact(x, v, mu, friction_force=None, alpha=0.1, damping=0.0, offset=0.2e-
         compaction_cap_thicknesses(np.full(n, area), np.full(n, MASS), alpha, DT, law, cap)
     rigid_contact(d, nrm, np.asarray(v, float), np.full(n, MASS), np.full(n, area), cap,
                   np.ones(n), np.ones(n, np.uint8), offset, law, alpha, alpha, damping, mu,
-                  0.0, DT, DT, np.inf, arrays["ff"], arrays["fn"],
+                  Z_AXIS, 0.0, DT, DT, np.inf, arrays["ff"], arrays["fn"],
                   arrays["ext"], arrays["fz"], arrays["work"], arrays["loss"],
                   arrays["damp"], arrays["pen"], np.zeros(n), np.zeros(n), np.zeros(n))
     return arrays

@@ -180,6 +180,8 @@ def test_a_punch_read_from_stl_runs_like_the_analytic_one_and_travels_with_the_r
         assert result.exit_code == 0, result.output
         runs[name] = json.loads((out / "summary.json").read_text())
     out = tmp_path / "stl"
+    assert runs["analytic"]["punch"] == "hemisphere of 100 mm"
+    assert runs["stl"]["punch"] == "surface of 10,496 triangles (punch.stl)"
     # the run keeps its own copy of the surface and its config names that copy
     assert (out / "tool_punch.stl").read_bytes() == stl.read_bytes()
     written = tomllib.loads((out / "config.toml").read_text())

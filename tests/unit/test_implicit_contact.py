@@ -19,6 +19,9 @@ from drapesim.kernels.plyply import (
     scatter_plyply,
 )
 
+Z_AXIS = np.array([0.0, 0.0, 1.0])
+"""The direction of the reference tools' motion."""
+
 PENALTY_DT = 1e-7
 """The step the penalties are taken at (k = α·m/Δt²); the runs below take ten times it."""
 MASS = 1e-6
@@ -42,14 +45,14 @@ def _press_on_platen(steps, implicit, force_N=1.0):
         ext[:] = 0.0
         platen.distance(x, 0.0, d, nrm)
         rigid_contact(d, nrm, v, np.full(1, MASS), np.zeros(1), np.zeros(1), np.ones(1),
-                      np.ones(1, np.uint8), offset, np.zeros(5), ALPHA, ALPHA, 0.0, 0.0, 0.0,
-                      dt, PENALTY_DT, 0.5, ff, fn, ext, fz, work, loss, damp, pen, stiff, push,
+                      np.ones(1, np.uint8), offset, np.zeros(5), ALPHA, ALPHA, 0.0, 0.0, Z_AXIS,
+                      0.0, dt, PENALTY_DT, 0.5, ff, fn, ext, fz, work, loss, damp, pen, stiff, push,
                       np.zeros(1))
         v[0, 2] += dt * (ext[0, 2] - force_N) / MASS
         x[0, 2] += dt * v[0, 2]
         if implicit:
             implicit_normal_correction(nrm, stiff, push, np.full(1, MASS), np.ones(1, np.uint8),
-                                       0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1),
+                                       Z_AXIS, 0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1),
                                        damp)
         speeds.append(abs(v[0, 2]))
         if not np.isfinite(v).all():
@@ -203,7 +206,7 @@ def test_implicit_compaction_books_its_dissipation():
         ext[:] = 0.0
         platen.distance(x, 0.0, d, nrm)
         rigid_contact(d, nrm, v, np.full(1, MASS), area, cap, np.ones(1),
-                      np.ones(1, np.uint8), offset, law, ALPHA, ALPHA, 0.2, 0.0, 0.0, dt,
+                      np.ones(1, np.uint8), offset, law, ALPHA, ALPHA, 0.2, 0.0, Z_AXIS, 0.0, dt,
                       PENALTY_DT, 0.5, ff, fn, ext, fz, work, loss, damp, pen, stiff, push,
                       slope)
         v_old = v[0, 2]
@@ -211,7 +214,7 @@ def test_implicit_compaction_books_its_dissipation():
         x[0, 2] += dt * v[0, 2]
         before = damp[0]
         implicit_normal_correction(nrm, stiff, push, np.full(1, MASS), np.ones(1, np.uint8),
-                                   0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1), damp)
+                                   Z_AXIS, 0.0, dt, np.zeros(1), x, v, fz, work, np.zeros(1), damp)
         corrected += damp[0] - before
         work_in += -force_N * 0.5 * (v_old + v[0, 2]) * dt
     kinetic = 0.5 * MASS * v[0, 2] ** 2

@@ -31,8 +31,8 @@ def test_clamping_two_plies_balances_force_and_energy():
     bhf = st.blank_holder_force_N(su.motion.duration_s)
     assert bhf == pytest.approx(1200.0, rel=1e-3)
     # the stack carries the blank-holder force from platen to platen through the plies
-    assert -np.sum(st.upper.force_z) == pytest.approx(bhf, rel=0.02)
-    assert np.sum(st.lower.force_z) == pytest.approx(bhf, rel=0.02)
+    assert -np.sum(st.upper.force_along) == pytest.approx(bhf, rel=0.02)
+    assert np.sum(st.lower.force_along) == pytest.approx(bhf, rel=0.02)
     between = sum(float(np.sum(p.normal_force)) for p in st.ply_pairs)
     assert between == pytest.approx(bhf, rel=0.05)
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.1
@@ -58,7 +58,7 @@ def _clamp(compaction: bool, yarn_modulus_factor: float | None = None):
     solver = ExplicitSolver(m, HeldNodes.of(m, [], su.motion.clamp_s + 8e-3),
                             output_every=500, stages=[su.stage])
     solver.run(progress=False)
-    return su, solver, -su.stage.upper.force_z[ply1 & (r > 0.065)]
+    return su, solver, -su.stage.upper.force_along[ply1 & (r > 0.065)]
 
 
 @pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])
@@ -74,7 +74,7 @@ def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor):
     expected = -(law.free_thickness_m - law.thickness_m(bhf / pressed_area))
     assert st.platen_z_m == pytest.approx(expected, rel=0.03)
     # the platen still rings a little (its damping ratio is about 0.04)
-    assert -np.sum(st.upper.force_z) == pytest.approx(bhf, rel=0.05)
+    assert -np.sum(st.upper.force_along) == pytest.approx(bhf, rel=0.05)
     # the whole flange is pressed
     assert np.mean(flange > 0.0) > 0.95
     # the platen drops onto the stack within a period of its ringing: the balance error

@@ -109,6 +109,8 @@ class TriangulatedSurface(Shape):
     grid_spacing_m: float
     grid_values_m: np.ndarray
     """Signed distances [i, j, k] (m) at grid_origin + spacing·(i, j, k)."""
+    band_m: float
+    """Half-width of the band of exact distances (m); the grid's faces hold +band."""
     source: str = ""
 
     @classmethod
@@ -167,13 +169,17 @@ class TriangulatedSurface(Shape):
         kernels.inside_by_columns(vertices_m, triangles, lo, h, int(shape[2]), column_start,
                                   entries, jitter, inside)
         values = np.where(inside.astype(bool), -distance, distance)
+        faces = np.concatenate([values[[0, -1]].ravel(), values[:, [0, -1]].ravel(),
+                                values[:, :, [0, -1]].ravel()])
+        if not np.all(faces == band):  # (the margin puts every face beyond the band)
+            raise RuntimeError("signed-distance grid: a face point lies within the band")
         return cls(vertices_m, triangles, np.ascontiguousarray(lo), h,
-                   np.ascontiguousarray(values), source)
+                   np.ascontiguousarray(values), band, source)
 
     def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
         kernels.grid_distance(node_x, anchor, rotation, aligned, self.grid_origin_m,
-                              self.grid_spacing_m, self.grid_values_m, out_distance,
-                              out_normal)
+                              self.grid_spacing_m, self.grid_values_m, self.band_m,
+                              out_distance, out_normal)
 
     def support_local(self, direction_local):
         return float((self.vertices_m @ np.asarray(direction_local, dtype=float)).max())

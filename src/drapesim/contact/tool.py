@@ -53,7 +53,8 @@ def penalty_time_step_s(solver) -> float:
 
 @dataclass
 class ToolContact(_ContactEnergies):
-    """One rigid tool in contact with every node, and its per-node contact state."""
+    """One rigid tool (drapesim.contact.shapes.Tool) in contact with every node, and its
+    per-node contact state."""
 
     tool: object
     friction: float
@@ -66,7 +67,9 @@ class ToolContact(_ContactEnergies):
     normal: np.ndarray = field(init=False)
     friction_force: np.ndarray = field(init=False)
     normal_force: np.ndarray = field(init=False)
-    force_z: np.ndarray = field(init=False)
+    force_along: np.ndarray = field(init=False)
+    """Force of the tool on each node along the tool's direction [n] (N): for the
+    reference case's tools, which move along z, its z-component."""
     tool_work: np.ndarray = field(init=False)
     friction_loss: np.ndarray = field(init=False)
     damping_loss: np.ndarray = field(init=False)
@@ -84,7 +87,7 @@ class ToolContact(_ContactEnergies):
         self.normal = np.zeros((n, 3))
         self.friction_force = np.zeros((n, 3))
         self.normal_force = np.zeros(n)
-        self.force_z = np.zeros(n)
+        self.force_along = np.zeros(n)
         self.tool_work = np.zeros(n)
         self.friction_loss = np.zeros(n)
         self.damping_loss = np.zeros(n)
@@ -95,16 +98,21 @@ class ToolContact(_ContactEnergies):
         # J per node (FormingStage shares its array when the areal density is followed)
         self.node_area_ratio = np.ones(n)
         self._lambda = np.zeros(n)
-        self._tool_v = 0.0
+        self._speed = 0.0
+        self._direction = np.asarray(self.tool.direction, dtype=float)
         self._implicit = False
 
-    STATE = ("distance", "normal", "friction_force", "normal_force", "force_z", "tool_work",
-             "friction_loss", "damping_loss", "penalty_energy")
+    STATE = ("distance", "normal", "friction_force", "normal_force", "force_along",
+             "tool_work", "friction_loss", "damping_loss", "penalty_energy")
     """Arrays that carry over from step to step (stick forces, energy sums) or are read
     after the step (forces): the checkpoint keeps all of them."""
+    LEGACY_STATE = {"force_along": "force_z"}
+    """Names that checkpoints written before tools moved in any direction used."""
 
-    def apply(self, solver, offset_m: float, velocity_m_per_s: float, offset: float,
+    def apply(self, solver, offset_m: float, speed_m_per_s: float, offset: float,
               alpha: float, damping: float, stick_alpha: float | None = None) -> None:
+        """The contact forces at the tool's offset along its direction (m) and its speed
+        along it (m/s), added to the solver's external forces."""
         s, m = solver.state, solver.model
         penalty_dt = penalty_time_step_s(solver)
         self._implicit = penalty_dt < solver.dt
@@ -114,14 +122,15 @@ class ToolContact(_ContactEnergies):
                                        self.compaction, self._cap_thickness)
             self._cap_dt = penalty_dt
         self.tool.distance(s.node_x, offset_m, self.distance, self.normal)
-        self._tool_v = velocity_m_per_s
+        self._speed = speed_m_per_s
         rigid_contact(self.distance, self.normal, s.node_v, m.node_mass, self.node_area_m2,
                       self._cap_thickness, self.node_area_ratio, m.node_free, offset,
                       self.compaction, alpha,
                       alpha if stick_alpha is None else stick_alpha, damping, self.friction,
-                      velocity_m_per_s, solver.dt, penalty_dt,
+                      self._direction, speed_m_per_s, solver.dt, penalty_dt,
                       IMPLICIT_DAMPING_RATE if self._implicit else math.inf,
-                      self.friction_force, self.normal_force, s.node_ext_force, self.force_z,
+                      self.friction_force, self.normal_force, s.node_ext_force,
+                      self.force_along,
                       self.tool_work, self.friction_loss, self.damping_loss,
                       self.penalty_energy, self.normal_stiffness, self.push,
                       self.energy_slope)
@@ -129,7 +138,7 @@ class ToolContact(_ContactEnergies):
     def correct(self, solver, sweep: int = 0) -> bool:
         """After the update: the normal contact made implicit where the penalty is
         stiffer than the step allows explicitly (kernels.contact.implicit_normal_correction);
-        nothing in the plain explicit scheme. True if it corrected (force_z changed).
+        nothing in the plain explicit scheme. True if it corrected (force_along changed).
         ``sweep`` 0 starts the step's correction, later sweeps refine it."""
         if not self._implicit:
             return False
@@ -137,8 +146,8 @@ class ToolContact(_ContactEnergies):
         if sweep == 0:
             self._lambda[:] = 0.0
         implicit_normal_correction(self.normal, self.normal_stiffness, self.push, m.node_mass,
-                                   m.node_free, self._tool_v, solver.dt, self._lambda,
-                                   s.node_x, s.node_v,
-                                   self.force_z, self.tool_work, s.node_ext_work,
+                                   m.node_free, self._direction, self._speed, solver.dt,
+                                   self._lambda, s.node_x, s.node_v,
+                                   self.force_along, self.tool_work, s.node_ext_work,
                                    self.damping_loss)
         return True

@@ -153,14 +153,16 @@ def coulomb_return_mapping(ox, oy, oz, nx, ny, nz, vx, vy, vz, k, dt, mu, fn):
 
 @njit(parallel=True, cache=True)
 def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_mass, node_free,
-                               tool_velocity_z, dt, node_lambda, node_x, node_v,
-                               node_tool_force_z, node_tool_work, node_ext_work,
+                               tool_direction, tool_speed, dt, node_lambda, node_x, node_v,
+                               node_tool_force, node_tool_work, node_ext_work,
                                node_damping_loss):
     """The normal contact of one rigid tool made linearly implicit, after the explicit
     update (x, v at n+1, n+½ from rigid_contact's forces at n).
 
     The normal force is taken at the end of the step, linearised:
-    f(x + Δt·v) ≈ f(x) − k·Δt·(v − v_tool)·n̂, with k = node_normal_stiffness. Solved
+    f(x + Δt·v) ≈ f(x) − k·Δt·(v − v_tool)·n̂, with k = node_normal_stiffness and
+    v_tool = tool_speed·tool_direction (the tool's motion: a unit vector [3] and the
+    speed along it, m/s). Solved
     for the node, (m + kΔt²)·u = m·u*, u the normal velocity relative to the tool and
     u* that of the explicit update: u = u*/(1 + kΔt²/m). The added force −kΔt·u·n̂ is a
     damper integrated implicitly, so the penalty stays stable at any kΔt²/m (the
@@ -181,7 +183,8 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
     implicit scheme only with the compaction law (a stiff penalty, kΔt²/m near 1, needs
     a rule for contacts that close within a step, as the plies have). Booked as well:
     the impulse's work on the tool in node_tool_work and on the node in node_ext_work
-    (J); its z-component is added to node_tool_force_z (N). normal [n, 3], node_push
+    (J); its component along the tool's direction is added to node_tool_force (N).
+    normal [n, 3], node_push
     [n] (N) and node_normal_stiffness [n] (N/m) from rigid_contact; node_x, node_v
     [n, 3] updated.
     """
@@ -193,7 +196,11 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
         ny = normal[i, 1]
         nz = normal[i, 2]
         m = node_mass[i]
-        u = node_v[i, 0] * nx + node_v[i, 1] * ny + (node_v[i, 2] - tool_velocity_z) * nz
+        # (for a tool along z, tool_speed·0 = 0: the same floating-point result as the
+        # scalar form of a z-only tool)
+        u = ((node_v[i, 0] - tool_speed * tool_direction[0]) * nx
+             + (node_v[i, 1] - tool_speed * tool_direction[1]) * ny
+             + (node_v[i, 2] - tool_speed * tool_direction[2]) * nz)
         a = k * dt * dt / m
         # the residual of λ = −k·Δt²·u (λ the node's correction impulse so far in this
         # step, node_lambda [n] N·s, u with it): on the first sweep du = −a/(1 + a)·u
@@ -206,18 +213,19 @@ def implicit_normal_correction(normal, node_normal_stiffness, node_push, node_ma
         f = impulse / dt
         kick_node(node_x, node_v, i, du * nx, du * ny, du * nz, dt)
         mean_u = u + 0.5 * du
-        node_tool_work[i] += f * nz * tool_velocity_z * dt
-        node_ext_work[i] += f * (mean_u + tool_velocity_z * nz) * dt
+        n_along = nx * tool_direction[0] + ny * tool_direction[1] + nz * tool_direction[2]
+        node_tool_work[i] += f * n_along * tool_speed * dt
+        node_ext_work[i] += f * (mean_u + tool_speed * n_along) * dt
         node_damping_loss[i] -= impulse * mean_u
-        node_tool_force_z[i] += f * nz
+        node_tool_force[i] += f * n_along
 
 
 @njit(parallel=True, cache=True)
 def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thickness,
                   node_area_ratio, node_free, offset, compaction, penalty_alpha, stick_alpha,
-                  damping_ratio, friction_coefficient, tool_velocity_z, dt, penalty_dt,
-                  max_damping_rate,
-                  node_friction_force, node_normal_force, node_ext_force, node_tool_force_z,
+                  damping_ratio, friction_coefficient, tool_direction, tool_speed, dt,
+                  penalty_dt, max_damping_rate,
+                  node_friction_force, node_normal_force, node_ext_force, node_tool_force,
                   node_tool_work, node_friction_loss, node_damping_loss, node_penalty_energy,
                   node_normal_stiffness, node_push, node_energy_slope):
     """Add the contact forces of one tool to ``node_ext_force`` [n, 3] (N).
@@ -232,13 +240,15 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
     that of J·h in the law, and the compaction energy E(d, J) = E₀(J·d) with E₀ the
     reference one: force J·f₀(J·d), stiffness J²·k₀(J·d); its slope ∂E/∂J = −d·f₀ goes
     to ``node_energy_slope`` [n] (J) for areal_density_forces (0 out of contact and
-    with the penalty). tool_velocity_z: the tool's velocity along +z (m/s).
+    with the penalty). tool_direction [3] (unit) and tool_speed (m/s): the tool's
+    motion, every point of its surface at tool_speed·tool_direction.
     State per node: node_friction_force [n, 3] (N, the tangential force of the previous
     step). Outputs per node: node_normal_force [n] (N, for pressure maps),
-    node_tool_force_z [n] (N, z-component of the force this tool puts on the node, for
-    the tool's reaction), node_penalty_energy [n] (J, elastic energy of penalty and stick springs
-    at this step), node_normal_stiffness [n] (N/m, the normal tangent stiffness in use, 0
-    out of contact) and node_push [n] (N, the normal force with its damping, ≥ 0), both
+    node_tool_force [n] (N, the component along tool_direction of the force this tool
+    puts on the node, for the tool's reaction), node_penalty_energy [n] (J, elastic
+    energy of penalty and stick springs at this step), node_normal_stiffness [n] (N/m,
+    the normal tangent stiffness in use, 0 out of contact) and node_push [n] (N, the
+    normal force with its damping, ≥ 0), both
     for implicit_normal_correction; node_tool_work, node_friction_loss,
     node_damping_loss [n] (J) are accumulated. The penalty and the compaction cap are
     k = penalty_alpha·m/penalty_dt² (penalty_dt = dt: the plain explicit contact; a
@@ -256,7 +266,7 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
             node_friction_force[i, 1] = 0.0
             node_friction_force[i, 2] = 0.0
             node_normal_force[i] = 0.0
-            node_tool_force_z[i] = 0.0
+            node_tool_force[i] = 0.0
             node_penalty_energy[i] = 0.0
             node_normal_stiffness[i] = 0.0
             node_push[i] = 0.0
@@ -268,9 +278,9 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
         ny = normal[i, 1]
         nz = normal[i, 2]
         # velocity of the node relative to the tool
-        rvx = node_v[i, 0]
-        rvy = node_v[i, 1]
-        rvz = node_v[i, 2] - tool_velocity_z
+        rvx = node_v[i, 0] - tool_speed * tool_direction[0]
+        rvy = node_v[i, 1] - tool_speed * tool_direction[1]
+        rvz = node_v[i, 2] - tool_speed * tool_direction[2]
         rvn = rvx * nx + rvy * ny + rvz * nz
         if compliant:
             fn, k_normal, e_normal = compaction_normal_capped(
@@ -306,9 +316,11 @@ def rigid_contact(distance, normal, node_v, node_mass, node_area, node_cap_thick
         node_ext_force[i, 0] += fnx + fx
         node_ext_force[i, 1] += fny + fy
         node_ext_force[i, 2] += fnz + fz
-        node_tool_force_z[i] = fnz + fz
+        along = ((fnx + fx) * tool_direction[0] + (fny + fy) * tool_direction[1]
+                 + (fnz + fz) * tool_direction[2])
+        node_tool_force[i] = along
         node_damping_loss[i] += -fd * rvn * dt
-        node_tool_work[i] += (fnz + fz) * tool_velocity_z * dt
+        node_tool_work[i] += along * tool_speed * dt
 
 
 @njit(parallel=True, cache=True)

@@ -197,11 +197,13 @@ def box_distance(node_x, anchor, rotation, aligned, hx, hy, hz, out_distance, ou
 
 
 @njit(cache=True, inline="always")
-def _grid_local(x, y, z, grid_origin, spacing, values):
+def _grid_local(x, y, z, grid_origin, spacing, values, boundary_value):
     """Trilinear interpolant of ``values`` [i, j, k] at local (x, y, z) and its
-    gradient; a point outside the grid's box takes the value at the nearest point of
-    the box plus its distance to it (the grid extends beyond the solid, so that is
-    still a positive distance)."""
+    gradient. A point outside the grid's box takes the value on the box's faces,
+    ``boundary_value`` (every face point lies beyond the band: the band's clamped
+    distance), plus its distance to the box: continuous across the faces, a positive
+    distance (the grid extends beyond the solid), and no grid read for the many nodes
+    far from the tool."""
     ni = values.shape[0]
     nj = values.shape[1]
     nk = values.shape[2]
@@ -211,6 +213,12 @@ def _grid_local(x, y, z, grid_origin, spacing, values):
     cu = min(max(u, 0.0), ni - 1.0)
     cv = min(max(v, 0.0), nj - 1.0)
     cw = min(max(w, 0.0), nk - 1.0)
+    ox = (u - cu) * spacing
+    oy = (v - cv) * spacing
+    oz = (w - cw) * spacing
+    off = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if off > 0.0:
+        return boundary_value + off, ox / off, oy / off, oz / off
     i = min(int(cu), ni - 2)
     j = min(int(cv), nj - 2)
     k = min(int(cw), nk - 2)
@@ -238,12 +246,6 @@ def _grid_local(x, y, z, grid_origin, spacing, values):
     gx = (du0 + c * (du1 - du0)) / spacing
     gy = ((e10 - e00) + c * ((e11 - e01) - (e10 - e00))) / spacing
     gz = (f1 - f0) / spacing
-    ox = (u - cu) * spacing
-    oy = (v - cv) * spacing
-    oz = (w - cw) * spacing
-    off = math.sqrt(ox * ox + oy * oy + oz * oz)
-    if off > 0.0:
-        return d + off, ox / off, oy / off, oz / off
     g = math.sqrt(gx * gx + gy * gy + gz * gz)
     if g > 0.0:
         return d, gx / g, gy / g, gz / g
@@ -252,12 +254,12 @@ def _grid_local(x, y, z, grid_origin, spacing, values):
 
 @njit(parallel=True, cache=True)
 def grid_distance(node_x, anchor, rotation, aligned, grid_origin, spacing, values,
-                  out_distance, out_normal):
+                  boundary_value, out_distance, out_normal):
     """Signed-distance grid: ``values`` [i, j, k] (m) at the local points
-    grid_origin + spacing·(i, j, k)."""
+    grid_origin + spacing·(i, j, k), ``boundary_value`` (m) on all its faces."""
     for n in prange(node_x.shape[0]):
         x, y, z = _to_local(node_x, n, anchor, rotation, aligned)
-        d, nx, ny, nz = _grid_local(x, y, z, grid_origin, spacing, values)
+        d, nx, ny, nz = _grid_local(x, y, z, grid_origin, spacing, values, boundary_value)
         _store(out_distance, out_normal, n, d, nx, ny, nz, rotation, aligned)
 
 

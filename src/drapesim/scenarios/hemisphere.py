@@ -160,12 +160,12 @@ class FormingStage:
 
     def punch_force_N(self) -> float:
         """Force of the punch on the fabric along the stroke (−z) [N] at the last step."""
-        return -float(np.sum(self.punch.force_z))
+        return -float(np.sum(self.punch.force_along))
 
     def apply_forces(self, solver) -> None:
         self.apply_tools(solver)
         self.apply_plyply(solver)
-        self._reaction_N = -float(np.sum(self.upper.force_z))
+        self._reaction_N = -float(np.sum(self.upper.force_along))
         if self.flange_damping_per_s > 0.0:
             m, s = solver.model, solver.state
             flange_damping_forces(m.node_mass, m.node_free, s.node_x, s.node_v,
@@ -211,7 +211,7 @@ class FormingStage:
             self.lower.correct(solver, sweep)
             upper_corrected = self.upper.correct(solver, sweep)
         if upper_corrected:  # the platen's reaction after the last sweep
-            self._reaction_N = -float(np.sum(self.upper.force_z))
+            self._reaction_N = -float(np.sum(self.upper.force_along))
         dt = solver.dt
         t_n = solver.state.time_s - dt
         f_bh = self.blank_holder_force_N(t_n)
@@ -259,7 +259,11 @@ class FormingStage:
             for a in contact.STATE:
                 if a in contact.OPTIONAL_STATE and f"{name}.{a}" not in arrays:
                     continue
-                copy_into(getattr(contact, a), arrays[f"{name}.{a}"], f"{name}.{a}")
+                key = f"{name}.{a}"
+                legacy = getattr(contact, "LEGACY_STATE", {}).get(a)
+                if key not in arrays and legacy is not None:
+                    key = f"{name}.{legacy}"  # a checkpoint of an earlier version
+                copy_into(getattr(contact, a), arrays[key], key)
             if isinstance(contact, PlyPlyContact):
                 contact._steps_since = int(scalars[f"{name}.steps_since"])
                 key = f"{name}.since_geometry"
@@ -337,7 +341,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     # the punch's lowest point starts on the top ply (for the hemisphere: its apex)
     punch = Tool(punch_shape, Pose((punch_xy_m[0], punch_xy_m[1],
                                     stack_top_m + punch_shape.support_local((0.0, 0.0, -1.0)))),
-                 name="punch")
+                 direction=punch_direction(config), name="punch")
     lower = Tool(HoledPlaten(radius_hole, fillet, facing=1), Pose((0.0, 0.0, 0.0)),
                  name="lower platen")
     upper = Tool(HoledPlaten(radius_hole, fillet, facing=-1), Pose((0.0, 0.0, stack_top_m)),
@@ -421,6 +425,17 @@ def punch_shape_of(config: FormConfig):
         shape = TriangulatedSurface.from_file(entry.file, units=entry.units,
                                               grid_spacing_m=entry.grid_mm * 1e-3)
     return shape, xy, "tool"
+
+
+def punch_direction(config: FormConfig) -> tuple[float, float, float]:
+    """The unit direction of the punch's offset (the opposite of its stroke, which the
+    offset −u·direction follows): +z for the reference case."""
+    entry = next((e for e in config.tool if e.role == "punch"), None)
+    if entry is None:
+        return (0.0, 0.0, 1.0)
+    d = np.asarray(entry.stroke_direction, dtype=float)
+    d = -d / np.linalg.norm(d)
+    return (float(d[0]), float(d[1]), float(d[2]))
 
 
 def punch_radius_m(shape, xy_m) -> float:
@@ -1019,6 +1034,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "threads": numba.get_num_threads(),
         "added_mass_percent": m.added_mass_percent,
         "material": fabric.name,
+        "punch": su.stage.punch.tool.shape.description,
         "resumed": checkpoint is not None,
         "peak_punch_force_N": float(forces_N[peak]),
         "peak_punch_force_at_mm": float(punch[peak]),
