@@ -325,13 +325,13 @@ def _set_threads(threads: int | None) -> None:
 @app.command("picture-frame")
 @user_errors
 def picture_frame(
-    direction: Annotated[Direction, typer.Option("--direction", help="positive: stitch "
-                                                 "along the cross-head travel; negative: "
-                                                 "across it.")],
-    material: Annotated[str, typer.Option("--material", help="Material name or TOML "
-                                          "file.")] = "fcim359",
-    element_size: Annotated[float, typer.Option("--element-size", help="Element edge, "
-                                                "mm.")] = 1.0,
+    direction: Annotated[Direction | None, typer.Option(
+        "--direction", help="positive: stitch along the cross-head travel; negative: "
+        "across it (needed unless --resume).")] = None,
+    material: Annotated[str | None, typer.Option("--material", help="Material name or "
+                                                 "TOML file (default fcim359).")] = None,
+    element_size: Annotated[float | None, typer.Option(
+        "--element-size", help="Element edge, mm (default 1).")] = None,
     max_displacement: Annotated[float | None, typer.Option(
         "--max-displacement", help="Cross-head travel, mm (default: about 1 rad of "
         "shear).")] = None,
@@ -349,40 +349,75 @@ def picture_frame(
         "stiffnesses kept), a step 1/√factor longer (1: the plain explicit scheme).")] = 1.0,
     threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    checkpoint_every_min: Annotated[float, typer.Option(
+        "--checkpoint-every-min", help="Minutes of wall time between checkpoints (0: only "
+        "at the start and on Ctrl-C/SIGTERM).")] = 10.0,
+    resume: Annotated[Path | None, typer.Option(
+        "--resume", help="Continue the interrupted test in this folder (with its own "
+        "options and material).")] = None,
     overwrite: OverwriteOption = False,
     force: ForceOption = False,
 ):
     """Simulate the picture-frame shear test with a material law (spec §5.1).
 
-    Writes curve.csv, picture_frame.png, energies.png, final.vtu and summary.json to OUT.
+    Writes curve.csv, picture_frame.png, energies.png, final.vtu and summary.json to OUT,
+    with picture_frame.toml and material.toml (what --resume continues from) and, while
+    it runs, checkpoint.npz.
     """
     from drapesim.io.outdir import PICTURE_FRAME_RESULTS, owned_out_dir
     from drapesim.materials import load_material
     from drapesim.model import check_yarn_modulus_factor
     from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import picture_frame as pf
-    from drapesim.solver import SimulationUnstable
+    from drapesim.solver import RunInterrupted, SimulationUnstable
 
+    _set_threads(threads)
+    if resume is not None:
+        given = [name for name, value in (
+            ("--direction", direction), ("--material", material),
+            ("--element-size", element_size), ("--max-displacement", max_displacement),
+            ("--ramp-rate", ramp_rate)) if value is not None]
+        if given or unload_to or yarn_modulus_factor != 1.0:
+            raise InputError("--resume continues a test with its own options and material; "
+                             f"drop {', '.join(given) or 'the other options'}")
+        if overwrite:
+            raise InputError("--resume continues the test in its folder; drop --overwrite")
+        out = resume
+    elif direction is None:
+        raise InputError("give --direction positive|negative (or --resume FOLDER)")
     if not 0.0 <= unload_to < 1.0:
         raise InputError(f"--unload-to must lie in [0, 1) (got {unload_to})")
-    _set_threads(threads)
-    fabric = load_material(material)
-    if not element_size > 0:
-        raise InputError(f"--element-size must be positive (got {element_size:g})")
-    # before the output folder is touched (the model checks it again when it is built)
-    check_yarn_modulus_factor(fabric, yarn_modulus_factor, "--yarn-modulus-factor")
-    elements = pf.element_count_bound(element_size)
-    check_memory(elements, element_size, force=force)
+    if not checkpoint_every_min >= 0.0:
+        raise InputError("--checkpoint-every-min must be 0 or more")
+    element_size = 1.0 if element_size is None else element_size
     try:
-        with owned_out_dir(out, command="picture-frame", results=PICTURE_FRAME_RESULTS,
-                           overwrite=overwrite,
-                           expected_bytes=output_bytes(elements, 1, checkpoint=False)):
-            summary = pf.run(fabric, direction.value, out, element_size_mm=element_size,
-                             max_displacement_mm_=max_displacement,
-                             ramp_rate_per_s=ramp_rate, unload_fraction=unload_to,
-                             progress=progress, yarn_modulus_factor=yarn_modulus_factor)
+        if resume is not None:
+            with owned_out_dir(out, command="picture-frame", results=PICTURE_FRAME_RESULTS,
+                               resume=True):
+                summary = pf.resume(out, progress=progress)
+        else:
+            fabric = load_material(material or "fcim359")
+            if not element_size > 0:
+                raise InputError(f"--element-size must be positive (got {element_size:g})")
+            # before the output folder is touched (the model checks it again when built)
+            check_yarn_modulus_factor(fabric, yarn_modulus_factor, "--yarn-modulus-factor")
+            elements = pf.element_count_bound(element_size)
+            check_memory(elements, element_size, force=force)
+            with owned_out_dir(out, command="picture-frame", results=PICTURE_FRAME_RESULTS,
+                               overwrite=overwrite,
+                               expected_bytes=output_bytes(elements, 1, checkpoint=True)):
+                summary = pf.run(fabric, direction.value, out, element_size_mm=element_size,
+                                 max_displacement_mm_=max_displacement,
+                                 ramp_rate_per_s=ramp_rate, unload_fraction=unload_to,
+                                 progress=progress, every_min=checkpoint_every_min,
+                                 yarn_modulus_factor=yarn_modulus_factor)
     except SimulationUnstable as exc:
-        _report_unstable(exc)
+        _report_unstable(exc, out)
+    except RunInterrupted as exc:
+        _err.print(f"interrupted by {exc.signal_name} at step {exc.step}; checkpoint "
+                   f"written to {exc.checkpoint}. Resume with: drapesim picture-frame "
+                   f"--resume {out}", markup=False)
+        raise typer.Exit(128 + exc.signum) from None
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
                f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
                "element-cycle)")

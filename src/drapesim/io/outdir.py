@@ -35,11 +35,12 @@ LOCK_NAME = ".drapesim.lock"
 FORM_RESULTS = ("summary.json", "config.toml", "material.toml", "checkpoint.npz",
                 "failure.json", "history.csv", "results.pvd", "forces.png", "energies.png",
                 "ply*_*mm.vtu", "shear_ply*_*mm.png", "defects_ply*_*mm.png",
-                "grid_ply*_*mm.csv", "last_good_ply*.vtu")
+                "grid_ply*_*mm.csv", "last_good_ply*.vtu", "tool_*.stl", "tool_*.obj")
 """The files a ``drapesim form`` run writes (glob patterns in its folder)."""
 
 PICTURE_FRAME_RESULTS = ("summary.json", "curve.csv", "picture_frame.png", "energies.png",
-                         "final.vtu")
+                         "final.vtu", "picture_frame.toml", "material.toml",
+                         "checkpoint.npz", "failure.json", "last_good.vtu")
 DRAPE_RESULTS = ("summary.json", "grid_ply*.csv", "ply*.vtu", "shear_ply*.png")
 CHARACTERISE_RESULTS = ("summary.json", "material.toml", "curves.csv", "tests.png",
                         "decomposition.png", "fit.png")

@@ -39,8 +39,6 @@ CLAMP_FRACTION = 0.05
 
 RUN_INPUTS = ("config.toml", "material.toml")
 """Inputs a forming run keeps beside its results (what resumes or reruns it)."""
-FAILURE_NAME = "failure.json"
-"""The diagnostic of a run stopped as unstable."""
 
 PUNCH_START_LEVEL = 0.05
 """Share of the stroke reached from rest before the punch speed grows with its travel."""
@@ -785,6 +783,8 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
     from drapesim.checkpoint import CHECKPOINT_NAME
 
     # a new run in an old folder must not resume or report the old one
+    from drapesim.run import FAILURE_NAME
+
     out = prepare_out_dir(out_dir, stale=("summary.json", CHECKPOINT_NAME, FAILURE_NAME))
     write_run_inputs(out, config, fabric)
     return _execute(setup, out, progress=progress)
@@ -796,29 +796,16 @@ def resume(out_dir, *, progress: bool = True) -> dict:
     uninterrupted run (bitwise, same machine and thread count)."""
     from pathlib import Path
 
-    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint
     from drapesim.config import load_form_config
     from drapesim.materials import load_material
+    from drapesim.run import read_resumable
 
     out = Path(out_dir)
-    if not out.is_dir():
-        raise InputError("not found (expected the folder of an interrupted drapesim form "
-                         "run)", path=out)
-    if (out / "summary.json").is_file():
-        # (a checkpoint beside it is one the finished run did not get to delete)
-        raise InputError("this run is complete (summary.json written); nothing to resume",
-                         path=out)
-    arrays, meta = read_checkpoint(out / CHECKPOINT_NAME)
-    for name in RUN_INPUTS:
-        if not (out / name).is_file():
-            raise InputError(f"{name} of the run is missing (needed to resume)", path=out)
-    if _inputs_digest(out) != meta.get("inputs_sha256"):
-        raise InputError("config.toml or material.toml changed since the checkpoint was "
-                         "written; restore them or start a new run", path=out)
+    arrays, meta = read_resumable(out, "hemisphere", RUN_INPUTS, _inputs_digest,
+                                  "drapesim form")
     config, _ = load_form_config(out / "config.toml")
     config = _with_legacy_defaults(config, out / "config.toml")
     fabric = load_material(out / "material.toml")
-    (out / FAILURE_NAME).unlink(missing_ok=True)
     return _execute(build(config, fabric), out, progress=progress,
                     checkpoint=(arrays, meta))
 
@@ -901,15 +888,10 @@ def _describers(su: FormingSetup):
 
 
 def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
-    import signal
-    import sys
-    import threading
-    import time
-
-    from drapesim.checkpoint import CHECKPOINT_NAME, write_checkpoint
     from drapesim.io.results import save_figure, write_json, write_text
     from drapesim.io.vtk import write_pvd
     from drapesim.post.maps import history_plot
+    from drapesim.run import Harness
     from drapesim.solver import (
         Diagnostics,
         ExplicitSolver,
@@ -920,7 +902,6 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         energy_ratio_maxima,
     )
 
-    wall0 = time.perf_counter()
     config, fabric = su.config, su.fabric
     m = su.model
     control = HeldNodes.of(m, [], su.motion.duration_s)
@@ -939,60 +920,35 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     solver = ExplicitSolver(m, control, output_every=max(1, n_steps // 400),
                             on_output=recorder, stages=[su.stage], diagnostics=diagnostics)
     solver.extra_output_steps = set(frame_steps)
-    ck = config.checkpoint
-    if ck.at_frames:
-        solver.checkpoint_steps = set(frame_steps)
-    solver.checkpoint_every_s = 60.0 * ck.every_min if ck.every_min > 0 else None
-    inputs_sha = _inputs_digest(out)
-    earlier_wall_s = 0.0
 
-    def write(solver_, reason: str):
-        arrays, scalars = solver_.checkpoint_data()
+    def payload(solver_):
         stage_arrays, stage_scalars = su.stage.checkpoint_data()
-        arrays.update({f"stage.{k}": v for k, v in stage_arrays.items()})
+        arrays = {f"stage.{k}": v for k, v in stage_arrays.items()}
         arrays["recorder.rows"] = np.array([r[:5] for r in recorder.rows],
                                            dtype=np.float64).reshape(-1, 5)
-        meta = {"kind": "hemisphere", "reason": reason, "inputs_sha256": inputs_sha,
-                "n_steps": n_steps, "elements": m.element_count, "nodes": m.node_count,
-                "threads": numba.get_num_threads(),
-                "punch_mm": su.motion.offset_m(solver_.state.time_s) * 1e3,
-                "solver": scalars, "stage": stage_scalars,
-                "recorder": {"frames": recorder.frames, "pvd": recorder.pvd},
-                "run_wall_s": earlier_wall_s + time.perf_counter() - wall0}
-        return write_checkpoint(out / CHECKPOINT_NAME, arrays, meta)
+        return arrays, {"n_steps": n_steps, "elements": m.element_count,
+                        "nodes": m.node_count,
+                        "punch_mm": su.motion.offset_m(solver_.state.time_s) * 1e3,
+                        "stage": stage_scalars,
+                        "recorder": {"frames": recorder.frames, "pvd": recorder.pvd}}
 
+    harness = Harness(out, "hemisphere", _inputs_digest(out), payload)
     if checkpoint is not None:
         arrays, meta = checkpoint
         _restore(out, solver, su, recorder, arrays, meta, n_steps)
-        earlier_wall_s = float(meta["run_wall_s"])
-    solver.checkpointer = write
-    if checkpoint is None:
-        solver.checkpoint_now("start")  # a run that fails early still leaves one
-
-    handlers = {}
-    if threading.current_thread() is threading.main_thread():
-        def _stop(signum, _frame):
-            # checkpoint at the next step boundary; a second Ctrl-C stops at once
-            # (the default handlers are back), leaving the last checkpoint as it was
-            solver.stop_signal = signum
-            for sig_, old_ in handlers.items():
-                signal.signal(sig_, old_)
-            sys.stderr.write(f"\n{signal.Signals(signum).name}: writing a checkpoint at the "
-                             "next step (Ctrl-C again stops at once without one)\n")
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, _stop)
+        harness.earlier_wall_s = float(meta["run_wall_s"])
+    ck = config.checkpoint
+    harness.attach(solver, at_steps=frame_steps if ck.at_frames else (),
+                   every_min=ck.every_min, resumed=checkpoint is not None)
     try:
-        stats = solver.run(progress=progress, description="forming")
+        with harness.signals(solver):
+            stats = solver.run(progress=progress, description="forming")
     except SimulationUnstable as exc:
-        _write_failure(out, su, solver, exc)
+        _write_failure(harness, su, solver, exc)
         raise
     except RunInterrupted as exc:
         exc.punch_mm = su.motion.offset_m(exc.time_s) * 1e3
         raise
-    finally:
-        for sig, old in handlers.items():
-            signal.signal(sig, old)
 
     rows = recorder.rows
     punch = np.array([r[1] for r in rows])
@@ -1029,7 +985,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "steps": stats.steps,
         "time_step_s": m.time_step_s,
         "punch_time_s": su.motion.duration_s - su.motion.clamp_s,
-        "wall_s": earlier_wall_s + time.perf_counter() - wall0,
+        "wall_s": harness.wall_s(),
         "ns_per_element_cycle": stats.ns_per_element_cycle(m.element_count),
         "threads": numba.get_num_threads(),
         "added_mass_percent": m.added_mass_percent,
@@ -1055,8 +1011,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "frames": recorder.frames,
     }
     write_json(out / "summary.json", summary)
-    # the run is complete: its checkpoint is no longer needed
-    (out / CHECKPOINT_NAME).unlink(missing_ok=True)
+    harness.complete()
     return summary
 
 
@@ -1109,9 +1064,6 @@ def _restore(out, solver, su: FormingSetup, recorder: _Recorder, arrays, meta,
 
     path = out / CHECKPOINT_NAME
     m = su.model
-    if meta.get("kind") != "hemisphere":
-        raise InputError(f"checkpoint of a '{meta.get('kind')}' run, expected a forming "
-                         "run", path=path)
     if (meta.get("elements"), meta.get("nodes"), meta.get("n_steps")) != (
             m.element_count, m.node_count, n_steps):
         raise InputError("checkpoint does not match the model rebuilt from config.toml "
@@ -1134,18 +1086,17 @@ def _restore(out, solver, su: FormingSetup, recorder: _Recorder, arrays, meta,
     recorder.pvd = [tuple(p) for p in meta["recorder"]["pvd"]]
 
 
-def _write_failure(out, su: FormingSetup, solver, exc) -> None:
+def _write_failure(harness, su: FormingSetup, solver, exc) -> None:
     """After an instability: the last state that passed the checks as
     last_good_ply<k>.vtu, and failure.json with the diagnostic (no summary.json)."""
-    from drapesim.checkpoint import CHECKPOINT_NAME
-    from drapesim.io.results import write_json
     from drapesim.io.vtk import write_vtu
 
     m = su.model
-    kept = []
-    if solver.last_good_step >= 0:
+
+    def keep(out):
         f = solver.last_good_fields
         x = solver.last_good_x
+        kept = []
         for k, ((e0, e1), (n0, n1)) in enumerate(zip(su.ply_element_ranges,
                                                      su.ply_node_ranges, strict=True)):
             name = f"last_good_ply{k + 1}.vtu"
@@ -1156,12 +1107,10 @@ def _write_failure(out, su: FormingSetup, solver, exc) -> None:
                        "stitch_damage": f.damage[e0:e1]},
                       {"displacement_mm": (x[n0:n1] - m.node_X[n0:n1]) * 1e3})
             kept.append(name)
-    if (out / CHECKPOINT_NAME).is_file():
-        kept.append(CHECKPOINT_NAME)
-    last_good = {"step": solver.last_good_step, "time_s": solver.last_good_time_s,
-                 "punch_mm": su.motion.offset_m(solver.last_good_time_s) * 1e3}
-    exc.kept = [str(out / k) for k in kept]
-    exc.last_good = last_good
+        return kept
+
     exc.punch_mm = su.motion.offset_m(exc.time_s) * 1e3
-    write_json(out / FAILURE_NAME, {**exc.diagnostic(), "punch_mm": exc.punch_mm,
-                                    "last_good": last_good, "kept": kept})
+    harness.write_failure(solver, exc, {
+        "punch_mm": exc.punch_mm,
+        "last_good": {"punch_mm": su.motion.offset_m(solver.last_good_time_s) * 1e3}},
+        keep)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -289,31 +290,142 @@ def _after_travel(displacement_mm: np.ndarray, fraction: float = 0.1) -> np.ndar
     return travel >= fraction * travel[-1]
 
 
+RUN_INPUTS = ("picture_frame.toml", "material.toml")
+"""Inputs a picture-frame run keeps beside its results (what resumes it): its options
+and its material."""
+RECORD_FIELDS = tuple(FrameSample.__dataclass_fields__)
+"""Columns of the checkpointed samples (FrameSample's fields, in order)."""
+
+
 def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0,
         max_displacement_mm_: float | None = None, ramp_rate_per_s: float | None = None,
         unload_fraction: float = 0.0, progress: bool = True, samples: int = 400,
-        **setup_kwargs) -> dict:
+        every_min: float = 10.0, **setup_kwargs) -> dict:
     """Simulate the test, write curve.csv, picture_frame.png, energies.png, final.vtu
-    and (last) summary.json in ``out_dir``; returns the summary."""
-    import time
+    and (last) summary.json in ``out_dir``; returns the summary.
 
-    import numba
+    Through the run harness (drapesim.run): picture_frame.toml (the options, the ramp
+    rate resolved) and material.toml beside the results, checkpoint.npz at the start,
+    every ``every_min`` minutes and on SIGINT/SIGTERM (RunInterrupted), failure.json
+    with last_good.vtu after an instability; ``resume(out_dir)`` continues bitwise."""
+    from drapesim.io.results import prepare_out_dir
+    from drapesim.run import FAILURE_NAME
 
-    from drapesim.io.results import prepare_out_dir, save_figure, write_json, write_text
-    from drapesim.io.vtk import membrane_fields, write_vtu
-    from drapesim.post.plots import plot_energies, plot_picture_frame
-    from drapesim.solver import ExplicitSolver, QualityLimits, energy_ratio_maxima
-
-    wall0 = time.perf_counter()
     su = setup(fabric, direction, element_size_mm=element_size_mm,
                max_displacement_mm_=max_displacement_mm_, ramp_rate_per_s=ramp_rate_per_s,
                unload_fraction=unload_fraction, **setup_kwargs)
-    out = prepare_out_dir(out_dir)
+    from drapesim.checkpoint import CHECKPOINT_NAME
+
+    out = prepare_out_dir(out_dir, stale=("summary.json", CHECKPOINT_NAME, FAILURE_NAME))
+    options = {"direction": direction, "element_size_mm": element_size_mm,
+               "max_displacement_mm": max_displacement_mm_,
+               "ramp_rate_per_s": su.control.ramp.rate_per_s,
+               "unload_fraction": unload_fraction, "samples": samples,
+               "every_min": every_min, **setup_kwargs}
+    _write_inputs(out, options, fabric)
+    return _execute(su, fabric, out, options, progress=progress)
+
+
+def _write_inputs(out: Path, options: dict, fabric: Fabric) -> None:
+    import tomli_w
+
+    from drapesim.io.results import write_text
+    from drapesim.materials import fabric_to_toml
+
+    kept = {k: v for k, v in options.items() if v is not None}
+    write_text(out / RUN_INPUTS[0], "# resolved options of this run (drapesim "
+               "picture-frame)\n" + tomli_w.dumps(kept))
+    write_text(out / RUN_INPUTS[1], fabric_to_toml(fabric))
+
+
+def _digest(out) -> str:
+    from drapesim.run import inputs_digest
+
+    return inputs_digest(out, RUN_INPUTS)
+
+
+def resume(out_dir, *, progress: bool = True) -> dict:
+    """Continue the interrupted test in ``out_dir`` from its checkpoint, with the
+    options and material it was started with; the results equal those of an
+    uninterrupted run (bitwise, same machine and thread count)."""
+    import tomllib
+
+    from drapesim.materials import load_material
+    from drapesim.run import read_resumable
+
+    out = Path(out_dir)
+    arrays, meta = read_resumable(out, "picture-frame", RUN_INPUTS, _digest,
+                                  "drapesim picture-frame")
+    options = tomllib.loads((out / RUN_INPUTS[0]).read_text(encoding="utf-8"))
+    fabric = load_material(out / RUN_INPUTS[1])
+    setup_args = {k: v for k, v in options.items()
+                  if k not in ("direction", "element_size_mm", "max_displacement_mm",
+                               "ramp_rate_per_s", "unload_fraction", "samples", "every_min")}
+    su = setup(fabric, options["direction"], element_size_mm=options["element_size_mm"],
+               max_displacement_mm_=options.get("max_displacement_mm"),
+               ramp_rate_per_s=options["ramp_rate_per_s"],
+               unload_fraction=options["unload_fraction"], **setup_args)
+    return _execute(su, fabric, out, options, progress=progress, checkpoint=(arrays, meta))
+
+
+def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
+             progress: bool, checkpoint=None) -> dict:
+    import numba
+
+    from drapesim.checkpoint import CHECKPOINT_NAME, require
+    from drapesim.io.results import save_figure, write_json, write_text
+    from drapesim.io.vtk import membrane_fields, write_vtu
+    from drapesim.post.plots import plot_energies, plot_picture_frame
+    from drapesim.run import Harness
+    from drapesim.solver import (
+        ExplicitSolver,
+        QualityLimits,
+        SimulationUnstable,
+        energy_ratio_maxima,
+    )
+
+    direction = su.direction
     records: list[FrameSample] = []
     n_steps = int(np.ceil(su.control.duration_s / su.model.time_step_s))
-    solver = ExplicitSolver(su.model, su.control, output_every=max(1, n_steps // samples),
+    solver = ExplicitSolver(su.model, su.control,
+                            output_every=max(1, n_steps // options["samples"]),
                             on_output=lambda s, f: records.append(sample(su, s)))
-    stats = solver.run(progress=progress, description=f"picture frame ({direction})")
+
+    def payload(solver_):
+        table = np.array([[getattr(r, k) for k in RECORD_FIELDS] for r in records],
+                         dtype=np.float64).reshape(-1, len(RECORD_FIELDS))
+        return ({"records": table},
+                {"n_steps": n_steps, "elements": su.model.element_count,
+                 "displacement_mm": su.control.displacement_m(solver_.state.time_s) * 1e3})
+
+    harness = Harness(out, "picture-frame", _digest(out), payload)
+    if checkpoint is not None:
+        arrays, meta = checkpoint
+        path = out / CHECKPOINT_NAME
+        if (meta.get("elements"), meta.get("n_steps")) != (su.model.element_count, n_steps):
+            raise InputError("checkpoint does not match the test rebuilt from "
+                             f"{RUN_INPUTS[0]} ({meta.get('elements')} elements, "
+                             f"{meta.get('n_steps')} steps; rebuilt: "
+                             f"{su.model.element_count}, {n_steps})", path=path)
+        require(arrays, [f"state.{n}" for n in solver.STATE_ARRAYS]
+                + ["stats.energies", "records"], "solver", path)
+        solver.restore(arrays, meta["solver"])
+        records.extend(FrameSample(*(float(v) for v in row)) for row in arrays["records"])
+        harness.earlier_wall_s = float(meta["run_wall_s"])
+    harness.attach(solver, every_min=options["every_min"], resumed=checkpoint is not None)
+    try:
+        with harness.signals(solver):
+            stats = solver.run(progress=progress, description=f"picture frame ({direction})")
+    except SimulationUnstable as exc:
+        def keep(out_):
+            f, x = solver.last_good_fields, solver.last_good_x
+            write_vtu(out_ / "last_good.vtu", x, su.model.elem_nodes,
+                      {"shear_deg": np.degrees(f.shear_rad), "stitch_damage": f.damage},
+                      {"displacement_mm": (x - su.model.node_X) * 1e3})
+            return ["last_good.vtu"]
+
+        harness.write_failure(solver, exc, {}, keep)
+        raise
 
     d = np.array([r.displacement_mm for r in records])
     g = np.array([r.shear_rad for r in records])
@@ -348,14 +460,15 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
     std_interior = np.array([r.square_shear_std_deg for r in records])
     summary = {
         "direction": direction,
-        "element_size_mm": element_size_mm,
+        "element_size_mm": su.element_size_mm,
         "elements": su.model.element_count,
         "yarn_modulus_factor": su.model.yarn_modulus_factor,
         "steps": stats.steps,
-        "wall_s": time.perf_counter() - wall0,
+        "wall_s": harness.wall_s(),
         "solver_wall_s": stats.wall_s,
         "ns_per_element_cycle": stats.ns_per_element_cycle(su.model.element_count),
         "threads": numba.get_num_threads(),
+        "resumed": checkpoint is not None,
         "rmse_percent": rmse,
         "max_shear_rad": float(g[np.argmax(np.abs(g))]),
         "energy_balance_error_percent": ratios["balance_error_percent"],
@@ -371,10 +484,11 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
         "ramp_rate_per_s": su.control.ramp.rate_per_s,
         "added_mass_percent": su.model.added_mass_percent,
         "max_displacement_mm": su.control.max_displacement_m * 1e3,
-        "unload_fraction": unload_fraction,
+        "unload_fraction": su.control.unload_fraction,
         "stitch_damage_interior_mean": float(solver.fields.damage[su.interior].mean()),
         "material": fabric.name,
         "files": ["curve.csv", "picture_frame.png", "energies.png", "final.vtu"],
     }
     write_json(out / "summary.json", summary)
+    harness.complete()
     return summary
