@@ -7,6 +7,12 @@ hemisphere of 50 mm radius with its apex at the origin pointing down (−z) on a
 cylindrical shank of the same radius, 30 mm long, closed by a flat top. 128 segments
 around and 40 rings from apex to equator: edges of at most 2.5 mm, a chord height of
 at most 15 µm against the true sphere.
+
+die_platen.stl, holder_platen.stl: the reference case's die and blank holder, round
+plates 460 mm across (past the blank's corners) and 10 mm thick with the 104 mm hole,
+its edge on the fabric side rounded with 5 mm: the hole's profile revolved in 256
+segments (chord height 4 µm on the hole, 6 µm on the 16-segment fillet). The die's
+face is z = 0 with the plate below it, the holder's face z = 0 with the plate above.
 """
 
 from __future__ import annotations
@@ -56,6 +62,37 @@ def hemisphere_on_shank(radius_mm: float = 50.0, shank_mm: float = 30.0,
     return np.array(vertices), np.array(tris, dtype=np.int64)
 
 
+def holed_platen(hole_diameter_mm: float = 104.0, edge_radius_mm: float = 5.0,
+                 outer_radius_mm: float = 230.0, thickness_mm: float = 10.0,
+                 segments: int = 256, fillet_segments: int = 16,
+                 facing: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices [v, 3] (mm) and outward triangles [t, 3] of a round plate with a central
+    hole whose edge on the face z = 0 is rounded (facing = +1: the plate below the face,
+    a die; −1: above it, a blank holder): its cross-section revolved about z."""
+    a, f = 0.5 * hole_diameter_mm, edge_radius_mm
+    # the cross-section in (r, z) for the plate below the face, counter-clockwise
+    # seen with r to the right and z up: bottom, outer rim, face, fillet, hole wall
+    arc = [(a + f + f * math.cos(t), -f + f * math.sin(t))
+           for t in np.linspace(0.5 * math.pi, math.pi, fillet_segments + 1)]
+    profile = [(a, -thickness_mm), (outer_radius_mm, -thickness_mm), (outer_radius_mm, 0.0),
+               *arc]
+    if facing == -1:  # mirrored: the plate above its face, and the loop turned back
+        profile = [(r, -z) for r, z in reversed(profile)]
+    phi = 2.0 * math.pi * np.arange(segments) / segments
+    vertices = np.array([[r * math.cos(p), r * math.sin(p), z]
+                         for r, z in profile for p in phi])
+    tris = []
+    n = len(profile)
+    for k in range(n):
+        lo, hi = k * segments, ((k + 1) % n) * segments
+        for i in range(segments):
+            j = (i + 1) % segments
+            # the profile's edge swept from φ_i to φ_j
+            tris.append((lo + i, hi + j, hi + i))
+            tris.append((lo + i, lo + j, hi + j))
+    return vertices, np.array(tris, dtype=np.int64)
+
+
 def write_stl(path: Path, vertices: np.ndarray, triangles: np.ndarray) -> None:
     import meshio
 
@@ -66,9 +103,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path(__file__).parent)
     args = parser.parse_args()
-    v, t = hemisphere_on_shank()
-    write_stl(args.out / "hemisphere_punch.stl", v, t)
-    print(f"wrote {args.out / 'hemisphere_punch.stl'}: {len(v)} vertices, {len(t)} triangles")
+    surfaces = {"hemisphere_punch.stl": hemisphere_on_shank(),
+                "die_platen.stl": holed_platen(facing=1),
+                "holder_platen.stl": holed_platen(facing=-1)}
+    for name, (v, t) in surfaces.items():
+        write_stl(args.out / name, v, t)
+        print(f"wrote {args.out / name}: {len(v)} vertices, {len(t)} triangles")
 
 
 if __name__ == "__main__":

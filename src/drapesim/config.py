@@ -38,24 +38,31 @@ class ToolsSection(_Strict):
         "in-plane force is applied (docs/model.md)")
 
 
-TOOL_SHAPES = ("hemisphere", "cylinder", "box", "stl")
-TOOL_ROLES = ("punch", "die", "blank_holder")
+SHAPES_OF_ROLE = {"punch": ("hemisphere", "cylinder", "box", "stl"),
+                  "die": ("holed_platen", "plane", "box", "stl"),
+                  "blank_holder": ("holed_platen", "plane", "box", "stl")}
+"""The shape kinds each role of [[tool]] accepts."""
 
 
 class ToolEntry(_Strict):
     """One rigid tool of ``[[tool]]``: a role, a shape kind with its own fields and its
-    place in the blank plane. A punch given here replaces the hemisphere of [tools]; it
-    moves along −z by the stroke, its lowest point starting on the top ply (the die and
-    the blank holder still come from [tools])."""
+    place in the blank plane; it replaces the tool of that role of [tools]. The punch
+    moves by the stroke along stroke_direction, its lowest point starting on the top
+    ply; the die stays put with its highest point at z = 0, under the bottom ply; the
+    blank holder rests with its lowest point on the top ply and presses along −z with
+    the blank-holder force."""
 
     role: Literal["punch", "die", "blank_holder"] = Field(
         description="what the tool does: punch (displacement-controlled by the stroke), "
-        "die or blank_holder (not yet as [[tool]]: they come from [tools])")
-    shape: Literal["hemisphere", "cylinder", "box", "stl"] = Field(
-        description="hemisphere (on a shank: diameter_mm), cylinder (flat end: diameter_mm, "
-        "length_mm), box (size_mm = [x, y, z]) or stl (a closed triangulated surface "
-        "in file, STL or OBJ)")
+        "die (fixed, under the blank) or blank_holder (force-controlled, on the blank)")
+    shape: Literal["hemisphere", "cylinder", "box", "stl", "holed_platen", "plane"] = Field(
+        description="punch: hemisphere (on a shank: diameter_mm), cylinder (flat end: "
+        "diameter_mm, length_mm), box (size_mm = [x, y, z]) or stl (a closed triangulated "
+        "surface in file, STL or OBJ); die and blank holder: holed_platen "
+        "(hole_diameter_mm, edge_radius_mm), plane, box or stl")
     diameter_mm: float | None = Field(default=None, gt=0.0, le=2000.0)
+    hole_diameter_mm: float | None = Field(default=None, gt=0.0, le=2000.0)
+    edge_radius_mm: float | None = Field(default=None, ge=0.0, le=500.0)
     length_mm: float | None = Field(default=None, gt=0.0, le=2000.0)
     size_mm: list[float] | None = Field(default=None, min_length=3, max_length=3)
     file: str | None = Field(default=None, description="surface file (STL or OBJ), "
@@ -77,12 +84,18 @@ class ToolEntry(_Strict):
 
     @model_validator(mode="after")
     def _fields_of_the_shape(self):
+        if self.shape not in SHAPES_OF_ROLE[self.role]:
+            raise ValueError(f"a {self.role} can be of shape "
+                             f"{', '.join(SHAPES_OF_ROLE[self.role])} (got {self.shape})")
         needs = {"hemisphere": ("diameter_mm",), "cylinder": ("diameter_mm", "length_mm"),
-                 "box": ("size_mm",), "stl": ("file",)}[self.shape]
+                 "box": ("size_mm",), "stl": ("file",),
+                 "holed_platen": ("hole_diameter_mm", "edge_radius_mm"),
+                 "plane": ()}[self.shape]
         for name in needs:
             if getattr(self, name) is None:
                 raise ValueError(f"a tool of shape {self.shape} needs {name}")
-        allowed = set(needs) | {"role", "shape", "axis_mm", "stroke_direction"} | (
+        allowed = set(needs) | {"role", "shape", "axis_mm"} | (
+            {"stroke_direction"} if self.role == "punch" else set()) | (
             {"units", "grid_mm"} if self.shape == "stl" else set())
         # (a field at its default says nothing: a dumped and reloaded entry has them all)
         extra = sorted(n for n, f in type(self).model_fields.items()
@@ -97,9 +110,8 @@ class ToolEntry(_Strict):
                              f"component below -0.1 of its length; got {d})")
         if self.size_mm is not None and not all(v > 0 for v in self.size_mm):
             raise ValueError("size_mm needs three positive edge lengths")
-        if self.role != "punch":
-            raise ValueError(f"a {self.role} cannot be given as [[tool]] yet: the die and "
-                             "the blank holder are the holed platens of [tools]")
+        if self.shape == "holed_platen" and self.edge_radius_mm >= 0.5 * self.hole_diameter_mm:
+            raise ValueError("edge_radius_mm must be smaller than the hole radius")
         return self
 
 
@@ -280,8 +292,8 @@ class FormConfig(_Strict):
     defects: DefectsSection = DefectsSection()
     checkpoint: CheckpointSection = CheckpointSection()
     tool: list[ToolEntry] = Field(default_factory=list, description="tools given by "
-                                  "shape ([[tool]]); today a punch, replacing [tools]' "
-                                  "hemisphere")
+                                  "shape ([[tool]]), each replacing the one of its role "
+                                  "of [tools]")
 
     @model_validator(mode="after")
     def _geometry(self):

@@ -26,7 +26,7 @@ _SHOWN = {("material", "name"): "fcim359"}
 """Keys written with the value their unset default stands for."""
 
 _TOOL_EXAMPLE = """\
-# A punch of another shape (replaces [tools] punch_diameter_mm); see README:
+# Tools of other shapes (each replaces the one of its role of [tools]); see README:
 # [[tool]]
 # role = "punch"
 # shape = "stl"                  # hemisphere | cylinder | box | stl
@@ -35,6 +35,12 @@ _TOOL_EXAMPLE = """\
 # grid_mm = 0.5
 # axis_mm = [0.0, 0.0]
 # stroke_direction = [0.0, 0.0, -1.0]
+#
+# [[tool]]
+# role = "die"                   # or "blank_holder"
+# shape = "holed_platen"         # holed_platen | plane | box | stl
+# hole_diameter_mm = 104.0
+# edge_radius_mm = 5.0
 """
 
 

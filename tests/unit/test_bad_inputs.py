@@ -215,9 +215,13 @@ CASES = {
         _add_config('[[tool]]\nrole = "punch"\nshape = "hemisphere"\ndiameter_mm = 80.0\n'
                     '[[tool]]\nrole = "punch"\nshape = "hemisphere"\ndiameter_mm = 90.0\n'),
         ["c.toml", "2 tools of role punch"]),
-    "config: a die as [[tool]]": (
-        _add_config('[[tool]]\nrole = "die"\nshape = "box"\nsize_mm = [1.0, 2.0, 3.0]\n'),
-        ["c.toml", "die cannot be given", "[tools]"]),
+    "config: a die of a punch's shape": (
+        _add_config('[[tool]]\nrole = "die"\nshape = "hemisphere"\ndiameter_mm = 80.0\n'),
+        ["c.toml", "a die can be of shape", "holed_platen"]),
+    "config: a holed platen's edge wider than its hole": (
+        _add_config('[[tool]]\nrole = "blank_holder"\nshape = "holed_platen"\n'
+                    'hole_diameter_mm = 104.0\nedge_radius_mm = 60.0\n'),
+        ["c.toml", "edge_radius_mm must be smaller"]),
     "config: STL punch too wide for the hole": (
         _stl_config(lambda v, t: (v * 1.1, t)), ["field 'tool'", "110 mm", "does not fit through"]),
     "config: not TOML": (lambda tmp: _config(tmp, "[mesh\nelement_size_mm = 2\n"),

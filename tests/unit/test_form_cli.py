@@ -198,3 +198,23 @@ def test_a_punch_read_from_stl_runs_like_the_analytic_one_and_travels_with_the_r
     with (out / "tool_punch.stl").open("ab") as f:
         f.write(b"\0")
     assert _inputs_digest(out) != before
+
+
+def test_the_die_and_blank_holder_given_as_tools_are_those_of_the_tools_section(
+        tmp_path, tiny_forming_config):
+    platen = 'shape = "holed_platen"\nhole_diameter_mm = 104.0\nedge_radius_mm = 5.0\n'
+    cfg = tmp_path / "platens.toml"
+    cfg.write_text(tiny_forming_config.read_text() + '\n[[tool]]\nrole = "die"\n' + platen
+                   + '[[tool]]\nrole = "blank_holder"\n' + platen)
+    runs = {}
+    for name, path in (("tools", cfg), ("section", tiny_forming_config)):
+        out = tmp_path / name
+        result = CliRunner().invoke(app, ["form", str(path), "--out", str(out),
+                                          "--no-progress"])
+        assert result.exit_code == 0, result.output
+        s = json.loads((out / "summary.json").read_text())
+        runs[name] = {k: v for k, v in s.items() if k not in ("wall_s", "ns_per_element_cycle")}
+    # the same tools: the same run, to the last digit
+    assert runs["tools"] == runs["section"]
+    assert (tmp_path / "tools" / "history.csv").read_bytes() == \
+        (tmp_path / "section" / "history.csv").read_bytes()

@@ -124,3 +124,27 @@ def test_bad_surfaces_are_refused_with_the_file_named(tmp_path):
     garbage.write_text("solid nothing\n this is not a facet\n")
     with pytest.raises(InputError, match="garbage.stl"):
         TriangulatedSurface.from_file(garbage)
+
+
+@pytest.mark.parametrize("name, facing", [("die_platen.stl", 1), ("holder_platen.stl", -1)])
+def test_the_shipped_platens_are_the_analytic_holed_platens(name, facing):
+    from drapesim.contact.shapes import HoledPlaten
+
+    surface = TriangulatedSurface.from_file(EXAMPLES / name, grid_spacing_m=1e-3)
+    stl, analytic = Tool(surface), Tool(HoledPlaten(0.052, 0.005, facing=facing))
+    rng = np.random.default_rng(8)
+    r, phi = rng.uniform(0.065, 0.2, 2000), rng.uniform(0.0, 2 * np.pi, 2000)
+    # over the flat face, away from the rounded edge: the distance is linear there
+    z = facing * rng.uniform(-1e-3, 1.5e-3, 2000)
+    face = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+    d_stl, n_stl = _evaluate(stl, face)
+    d, n = _evaluate(analytic, face)
+    np.testing.assert_allclose(d_stl, d, atol=1e-12)
+    np.testing.assert_allclose(n_stl, n, atol=1e-9)
+    # on the rounded edge, within the facets' and the 1 mm grid's error (measured: 32 µm)
+    t = rng.uniform(0.0, 0.5 * np.pi, 2000)
+    rr = 0.057 - (0.005 + rng.uniform(-5e-4, 5e-4, 2000)) * np.cos(t)
+    zz = facing * (-0.005 + 0.005 * np.sin(t))
+    edge = np.column_stack([rr * np.cos(phi), rr * np.sin(phi), zz])
+    err = np.abs(_evaluate(stl, edge)[0] - _evaluate(analytic, edge)[0])
+    assert err.max() < 50e-6

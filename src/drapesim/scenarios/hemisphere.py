@@ -305,10 +305,11 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     tools = config.tools
     punch_shape, punch_xy_m, punch_field = punch_shape_of(config)
     reach_mm = 2e3 * punch_radius_m(punch_shape, punch_xy_m)
-    if reach_mm + 2 * config.blank.plies * t * 1e3 >= tools.hole_diameter_mm:
+    radius_hole, fillet = hole_of(config)
+    if reach_mm + 2 * config.blank.plies * t * 1e3 >= 2e3 * radius_hole:
         raise InputError(f"the punch ({reach_mm:g} mm across its axis) with "
                          f"{config.blank.plies} plies of {t * 1e3:g} mm does not fit "
-                         f"through the {tools.hole_diameter_mm:g} mm hole",
+                         f"through the {2e3 * radius_hole:g} mm hole",
                          field=punch_field)
     h = config.mesh.element_size_mm * 1e-3
     size = config.blank.size_mm * 1e-3
@@ -334,16 +335,12 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         target_time_step_s=target,
                         yarn_modulus_factor=factor)
     n = model.node_count
-    radius_hole = 0.5 * tools.hole_diameter_mm * 1e-3
-    fillet = tools.hole_edge_radius_mm * 1e-3
     # the punch's lowest point starts on the top ply (for the hemisphere: its apex)
     punch = Tool(punch_shape, Pose((punch_xy_m[0], punch_xy_m[1],
                                     stack_top_m + punch_shape.support_local((0.0, 0.0, -1.0)))),
                  direction=punch_direction(config), name="punch")
-    lower = Tool(HoledPlaten(radius_hole, fillet, facing=1), Pose((0.0, 0.0, 0.0)),
-                 name="lower platen")
-    upper = Tool(HoledPlaten(radius_hole, fillet, facing=-1), Pose((0.0, 0.0, stack_top_m)),
-                 name="upper platen")
+    lower = platen_tool(config, "die", 0.0)
+    upper = platen_tool(config, "blank_holder", stack_top_m)
     duration = (config.process.punch_time_ms * 1e-3 if config.process.punch_time_ms
                 else default_punch_time_s(config))
     motion = PunchMotion.of_duration(config.process.punch_stroke_mm * 1e-3,
@@ -400,6 +397,52 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     return FormingSetup(config, fabric, model, stage, motion,
                         [(int(a), int(b)) for a, b in zip(e_off[:-1], e_off[1:], strict=True)],
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
+
+
+def hole_of(config: FormConfig) -> tuple[float, float]:
+    """(radius, edge radius) of the blank-holder hole [m]: the die's of [[tool]] where it
+    is a holed platen, else [tools]' (which also stands for a die of another shape in
+    the statistics "inside the hole" and the maps' outline)."""
+    entry = next((e for e in config.tool if e.role == "die"), None)
+    if entry is not None and entry.shape == "holed_platen":
+        return 0.5 * entry.hole_diameter_mm * 1e-3, entry.edge_radius_mm * 1e-3
+    return 0.5 * config.tools.hole_diameter_mm * 1e-3, config.tools.hole_edge_radius_mm * 1e-3
+
+
+def platen_tool(config: FormConfig, role: str, face_z_m: float) -> Tool:
+    """The die (role "die": under the blank, its highest point at ``face_z_m``) or the
+    blank holder ("blank_holder": on it, its lowest point at ``face_z_m``): the [[tool]]
+    of that role, else [tools]' holed platen. Both move along z only (the die not at
+    all, the blank holder under the force)."""
+    from drapesim.contact.shapes import Box, Plane
+    from drapesim.contact.surface_mesh import TriangulatedSurface
+
+    facing = 1 if role == "die" else -1
+    name = "lower platen" if role == "die" else "upper platen"
+    entry = next((e for e in config.tool if e.role == role), None)
+    if entry is None:
+        t = config.tools
+        return Tool(HoledPlaten(0.5 * t.hole_diameter_mm * 1e-3, t.hole_edge_radius_mm * 1e-3,
+                                facing=facing), Pose((0.0, 0.0, face_z_m)), name=name)
+    if entry.shape == "holed_platen":
+        shape = HoledPlaten(0.5 * entry.hole_diameter_mm * 1e-3, entry.edge_radius_mm * 1e-3,
+                            facing=facing)
+    elif entry.shape == "plane":
+        shape = Plane()
+    elif entry.shape == "box":
+        shape = Box(size_m=tuple(v * 1e-3 for v in entry.size_mm))
+    else:
+        shape = TriangulatedSurface.from_file(entry.file, units=entry.units,
+                                              grid_spacing_m=entry.grid_mm * 1e-3)
+    rotation = None
+    if isinstance(shape, Plane) and role == "blank_holder":
+        rotation = np.diag([1.0, -1.0, -1.0])  # the half-space above its face
+    pose = Pose((0.0, 0.0, 0.0), rotation)
+    toward_blank = (0.0, 0.0, float(facing))
+    # the point of the solid nearest the blank at the face height
+    z = face_z_m - facing * Tool(shape, pose).support(toward_blank)
+    return Tool(shape, Pose((entry.axis_mm[0] * 1e-3, entry.axis_mm[1] * 1e-3, z), rotation),
+                name=name)
 
 
 def punch_shape_of(config: FormConfig):
@@ -701,11 +744,15 @@ class _Recorder:
         shear_deg = np.degrees(fields.shear_rad)
         centres = s.node_x[m.elem_nodes].mean(axis=1)
         reference_centres = m.node_X[m.elem_nodes].mean(axis=1)
-        hole = 0.5 * su.config.tools.hole_diameter_mm * 1e-3
+        hole = hole_of(su.config)[0]
         formed = np.hypot(centres[:, 0], centres[:, 1]) < hole
         plies = []
-        outlines = [(0.5 * su.config.tools.punch_diameter_mm, "punch"),
-                    (0.5 * su.config.tools.hole_diameter_mm, "hole")]
+        punch = su.stage.punch.tool
+        outlines = [(0.5 * su.config.tools.punch_diameter_mm if not su.config.tool
+                     else 1e3 * punch_radius_m(punch.shape, punch.pose.origin_m[:2]),
+                     "punch"),
+                    (0.5 * su.config.tools.hole_diameter_mm if not su.config.tool
+                     else 1e3 * hole, "hole")]
         lim = float(np.max(np.abs(shear_deg))) or 1.0
         criteria = defect_criteria(su.config, su.fabric)
         classes = defects.classify(fields.shear_rad, fields.strain, criteria)
