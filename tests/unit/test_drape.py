@@ -246,3 +246,14 @@ def test_the_stl_hemisphere_gives_the_analytic_net_within_half_a_degree():
     # and every placed node lies on the triangulated surface
     d = np.array([surface.distance(p)[0] for p in stl_net.xyz_m[stl_net.on_tool]])
     assert np.abs(d).max() < 1e-9
+
+
+def test_on_a_flat_ended_punch_the_net_covers_the_face_without_shear_and_stops_at_its_edge():
+    # a 70 mm square face: the 10 mm net's 7 × 7 nodes within it, every one unsheared
+    config = FormConfig.model_validate(
+        {"tool": [{"role": "punch", "shape": "box", "size_mm": [70.0, 70.0, 60.0]}]})
+    (net, _), _ = scenario.drape_plies(config, load_material("fcim359"))
+    assert int(net.on_tool.sum()) == 49
+    xy = net.xyz_m[net.on_tool, :2]
+    assert np.abs(xy).max() <= 0.035 + 1e-9
+    assert np.nanmax(np.abs(net.shear_deg)) < 1e-6
