@@ -237,6 +237,13 @@ class Diagnostics:
     describe_node: Callable[[int], str] | None = None
     """Words for a node (its ply, reference position); default: index and position."""
     describe_element: Callable[[int], str] | None = None
+    remedy_beyond_step: str = "lower numerics.time_step_safety to 0.9 or less"
+    """What to do when the step exceeds the stability estimate (in the words of the
+    scenario's own inputs: these are a forming configuration's)."""
+    remedy_within_step: str = ("lower numerics.time_step_safety (e.g. to 0.5), slow the "
+                               "process down (process.punch_time_ms) or refine the mesh "
+                               "where it fails")
+    """What to do after a blow-up within the stability estimate."""
 
 
 class ExplicitSolver:
@@ -409,11 +416,10 @@ class ExplicitSolver:
         if self.dt > stable:
             return (f"the time step {self.dt:.3g} s exceeds the stability limit "
                     f"{stable:.3g} s (time-step safety factor {self.dt / stable:.3g} > 1)",
-                    "lower numerics.time_step_safety to 0.9 or less")
+                    self.diagnostics.remedy_beyond_step)
         return ("strong local distortion or contact impact (the step is within the "
                 f"stability estimate: {self.dt / stable:.2f} of it)",
-                "lower numerics.time_step_safety (e.g. to 0.5), slow the process down "
-                "(process.punch_time_ms) or refine the mesh where it fails")
+                self.diagnostics.remedy_within_step)
 
     def _unstable(self, problem: str, t_n: float, where: str, cause: str = "",
                   remedy: str = "") -> SimulationUnstable:

@@ -94,5 +94,7 @@ def test_an_unstable_picture_frame_leaves_its_diagnostic(tmp_path):
     failure = json.loads((out / "failure.json").read_text())
     assert failure["step"] == err.value.step and failure["problem"]
     assert "checkpoint.npz" in failure["kept"] and not (out / "summary.json").exists()
+    # in the words of the picture frame's own inputs, not a forming configuration's
+    assert "numerics." not in failure["remedy"] and "safety" in failure["remedy"]
     if failure["last_good"]["step"] >= 0:
         assert "last_good.vtu" in failure["kept"] and (out / "last_good.vtu").is_file()

@@ -378,6 +378,7 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
     from drapesim.post.plots import plot_energies, plot_picture_frame
     from drapesim.run import Harness
     from drapesim.solver import (
+        Diagnostics,
         ExplicitSolver,
         QualityLimits,
         SimulationUnstable,
@@ -387,9 +388,16 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
     direction = su.direction
     records: list[FrameSample] = []
     n_steps = int(np.ceil(su.control.duration_s / su.model.time_step_s))
+    # (the picture frame's inputs are command-line options: its remedies name those)
+    diagnostics = Diagnostics(
+        remedy_beyond_step="the command line sets no step of its own: lower the "
+        "time-step safety passed to drapesim.scenarios.picture_frame.run (0.9 or less)",
+        remedy_within_step="load more slowly (a smaller --ramp-rate) or refine the mesh "
+        "(--element-size)")
     solver = ExplicitSolver(su.model, su.control,
                             output_every=max(1, n_steps // options["samples"]),
-                            on_output=lambda s, f: records.append(sample(su, s)))
+                            on_output=lambda s, f: records.append(sample(su, s)),
+                            diagnostics=diagnostics)
 
     def payload(solver_):
         table = np.array([[getattr(r, k) for k in RECORD_FIELDS] for r in records],
