@@ -414,10 +414,7 @@ def picture_frame(
     except SimulationUnstable as exc:
         _report_unstable(exc, out)
     except RunInterrupted as exc:
-        _err.print(f"interrupted by {exc.signal_name} at step {exc.step}; checkpoint "
-                   f"written to {exc.checkpoint}. Resume with: drapesim picture-frame "
-                   f"--resume {out}", markup=False)
-        raise typer.Exit(128 + exc.signum) from None
+        _report_interrupted(exc, f"drapesim picture-frame --resume {out}")
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
                f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
                "element-cycle)")
@@ -429,6 +426,15 @@ def picture_frame(
                             summary["ratios_from_displacement_mm"], "mm of cross-head travel"))
     _print_warnings(summary["warnings"])
     _out.print(f"results in {out}")
+
+
+def _report_interrupted(exc, resume_command: str) -> None:
+    """A run stopped by a signal: where, its checkpoint and the command that continues
+    it, on stderr; exit code 128 + the signal."""
+    where = f" at punch {exc.punch_mm:.2f} mm" if hasattr(exc, "punch_mm") else ""
+    _err.print(f"interrupted by {exc.signal_name} at step {exc.step}{where}; checkpoint "
+               f"written to {exc.checkpoint}. Resume with: {resume_command}", markup=False)
+    raise typer.Exit(128 + exc.signum) from None
 
 
 def _report_unstable(exc, out: Path | None = None) -> None:
@@ -520,11 +526,7 @@ def form(
     except SimulationUnstable as exc:
         _report_unstable(exc, out)
     except RunInterrupted as exc:
-        where = f" at punch {exc.punch_mm:.2f} mm" if hasattr(exc, "punch_mm") else ""
-        _err.print(f"interrupted by {exc.signal_name} at step {exc.step}{where}; "
-                   f"checkpoint written to {exc.checkpoint}. Resume with: drapesim form "
-                   f"--resume {out}", markup=False)
-        raise typer.Exit(128 + exc.signum) from None
+        _report_interrupted(exc, f"drapesim form --resume {out}")
     e = summary["energy"]
     _out.print(f"{summary['elements']} elements, {summary['steps']} steps in "
                f"{summary['wall_s']:.1f} s ({summary['ns_per_element_cycle']:.1f} ns per "
@@ -623,8 +625,13 @@ def drape(
                f"{summary['wall_s']:.2f} s; results in {out}")
 
 
-class Template(StrEnum):
-    hemisphere = "hemisphere"
+def _templates():
+    from drapesim.templates import TEMPLATES
+
+    return StrEnum("Template", {name: name for name in TEMPLATES})
+
+
+Template = _templates()
 
 
 @app.command()

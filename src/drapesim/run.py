@@ -96,22 +96,24 @@ class Harness:
             for sig, old in handlers.items():
                 signal.signal(sig, old)
 
-    def write_failure(self, solver, exc, diagnostic: dict, keep: Callable | None = None,
+    def write_failure(self, solver, exc, keep: Callable | None = None, *,
+                      extra: dict | None = None, last_good_extra: dict | None = None
                       ) -> None:
         """After an instability: ``keep(out) -> [file names]`` writes what is worth
-        keeping of the last good state; failure.json gets the solver's diagnostic,
-        ``diagnostic`` (the scenario's words for where it stood) and the list of kept
-        files (the checkpoint included). Sets exc.kept and exc.last_good."""
+        keeping of the last good state; failure.json gets the solver's diagnostic, the
+        scenario's ``extra`` words for where it stood (and ``last_good_extra`` for the
+        last good state) and the list of kept files, the checkpoint included. Sets
+        exc.kept and exc.last_good."""
         from drapesim.io.results import write_json
 
         kept = list(keep(self.out)) if keep is not None and solver.last_good_step >= 0 else []
         if (self.out / CHECKPOINT_NAME).is_file():
             kept.append(CHECKPOINT_NAME)
         last_good = {"step": solver.last_good_step, "time_s": solver.last_good_time_s,
-                     **diagnostic.pop("last_good", {})}
+                     **(last_good_extra or {})}
         exc.kept = [str(self.out / k) for k in kept]
         exc.last_good = last_good
-        write_json(self.out / FAILURE_NAME, {**exc.diagnostic(), **diagnostic,
+        write_json(self.out / FAILURE_NAME, {**exc.diagnostic(), **(extra or {}),
                                              "last_good": last_good, "kept": kept})
 
     def complete(self) -> None:

@@ -6,11 +6,6 @@ from __future__ import annotations
 
 import textwrap
 
-import tomli_w
-from pydantic import BaseModel
-
-from drapesim.config import FormConfig
-
 TEMPLATES = ("hemisphere",)
 """Cases `drapesim init` can write."""
 
@@ -52,6 +47,8 @@ def _comment(text: str, width: int = 88) -> str:
 
 def _toml(value) -> str:
     """A value as inline TOML (lists on one line)."""
+    import tomli_w
+
     if isinstance(value, list):
         return "[" + ", ".join(_toml(v) for v in value) + "]"
     return tomli_w.dumps({"v": value}).strip()[len("v = "):]
@@ -59,6 +56,10 @@ def _toml(value) -> str:
 
 def render_template(kind: str = "hemisphere") -> str:
     """The commented TOML of a case (one of TEMPLATES)."""
+    from pydantic import BaseModel
+
+    from drapesim.config import FormConfig
+
     if kind not in TEMPLATES:
         raise ValueError(f"no template {kind!r} (expected one of {', '.join(TEMPLATES)})")
     defaults = FormConfig()

@@ -75,12 +75,25 @@ class Shape:
     """Geometry in its own frame. ``anchor_local`` [3] is the point of the shape the
     kernel measures from (the frame's origin unless stated); ``evaluate`` writes the
     signed distance and outward normal of every node for the shape anchored at
-    ``anchor`` [3] (world) with ``rotation``."""
+    ``anchor`` [3] (world) with ``rotation``. The analytic shapes name their kernel
+    case (``kind``, a kernels.shapes.SHAPE_*) and its ``params``; one kernel serves them
+    all."""
 
     anchor_local: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    kind: int = -1
+
+    def params(self) -> tuple[float, ...]:
+        """The kernel's parameters of the shape (m, or ±1 for an orientation)."""
+        return ()
+
+    def __post_init__(self):
+        # the kernel's argument, made once (a shape is immutable)
+        object.__setattr__(self, "_params", np.array([*self.params(), 0.0, 0.0, 0.0,
+                                                      0.0][:4], dtype=np.float64))
 
     def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
-        raise NotImplementedError
+        kernels.analytic_distance(node_x, anchor, rotation, aligned, self.kind,
+                                  self._params, out_distance, out_normal)
 
     def support_local(self, direction_local: np.ndarray) -> float:
         """Largest extent of the solid along a local unit direction (m): max p·d over
@@ -99,20 +112,21 @@ class HemisphericalPunch(Shape):
 
     radius_m: float
     axis: int = 1
+    kind = kernels.SHAPE_HEMISPHERE
 
     def __post_init__(self):
         if not self.radius_m > 0:
             raise InputError(f"punch radius must be positive (got {self.radius_m})")
         if self.axis not in (1, -1):
             raise InputError("punch axis must be +1 or -1")
+        super().__post_init__()
+
+    def params(self):
+        return (self.radius_m, float(self.axis))
 
     @property
     def anchor_local(self):
         return (0.0, 0.0, -self.axis * self.radius_m)
-
-    def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
-        kernels.hemisphere_distance(node_x, anchor, rotation, aligned, self.radius_m,
-                                    float(self.axis), out_distance, out_normal)
 
     def support_local(self, direction_local):
         d = np.asarray(direction_local, dtype=float)
@@ -143,11 +157,12 @@ class HoledPlaten(Shape):
             raise InputError("the hole edge radius must be smaller than the hole radius")
         if self.facing not in (1, -1):
             raise InputError("facing must be +1 or -1")
+        super().__post_init__()
 
-    def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
-        kernels.holed_platen_distance(node_x, anchor, rotation, aligned, self.hole_radius_m,
-                                      self.fillet_radius_m, float(self.facing),
-                                      out_distance, out_normal)
+    kind = kernels.SHAPE_HOLED_PLATEN
+
+    def params(self):
+        return (self.hole_radius_m, self.fillet_radius_m, float(self.facing))
 
     def support_local(self, direction_local):
         d = np.asarray(direction_local, dtype=float)
@@ -162,8 +177,7 @@ class HoledPlaten(Shape):
 class Plane(Shape):
     """The half-space below the local plane z = 0."""
 
-    def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
-        kernels.plane_distance(node_x, anchor, rotation, aligned, out_distance, out_normal)
+    kind = kernels.SHAPE_PLANE
 
     def support_local(self, direction_local):
         d = np.asarray(direction_local, dtype=float)
@@ -181,10 +195,12 @@ class Cylinder(Shape):
         if not (self.radius_m > 0 and self.length_m > 0):
             raise InputError("a cylinder needs a positive radius and length "
                              f"(got {self.radius_m} m, {self.length_m} m)")
+        super().__post_init__()
 
-    def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
-        kernels.cylinder_distance(node_x, anchor, rotation, aligned, self.radius_m,
-                                  0.5 * self.length_m, out_distance, out_normal)
+    kind = kernels.SHAPE_CYLINDER
+
+    def params(self):
+        return (self.radius_m, 0.5 * self.length_m)
 
     def support_local(self, direction_local):
         d = np.asarray(direction_local, dtype=float)
@@ -201,11 +217,12 @@ class Box(Shape):
     def __post_init__(self):
         if len(self.size_m) != 3 or not all(s > 0 for s in self.size_m):
             raise InputError(f"a box needs three positive edge lengths (got {self.size_m})")
+        super().__post_init__()
 
-    def evaluate(self, node_x, anchor, rotation, aligned, out_distance, out_normal):
-        hx, hy, hz = (0.5 * s for s in self.size_m)
-        kernels.box_distance(node_x, anchor, rotation, aligned, hx, hy, hz, out_distance,
-                             out_normal)
+    kind = kernels.SHAPE_BOX
+
+    def params(self):
+        return tuple(0.5 * s for s in self.size_m)
 
     def support_local(self, direction_local):
         d = np.abs(np.asarray(direction_local, dtype=float))
@@ -230,20 +247,25 @@ class Tool:
         anchor = tuple(float(v) for v in rotation @ np.asarray(self.shape.anchor_local))
         object.__setattr__(self, "_anchor_offset", anchor)
         object.__setattr__(self, "_rotation", np.ascontiguousarray(rotation))
+        # the anchor of the current step, rewritten in place by distance (called every
+        # step: no array made in the time loop)
+        object.__setattr__(self, "_anchor", np.zeros(3))
 
-    def anchor_m(self, offset_m: float) -> np.ndarray:
+    def anchor_m(self, offset_m: float, out: np.ndarray | None = None) -> np.ndarray:
         """World position [3] of the shape's anchor at offset u along the direction:
-        origin + u·direction, plus the anchor's place in the shape (m)."""
-        o = self.pose.origin_m
-        d = self.direction
-        a = self._anchor_offset
-        return np.array([(o[k] + offset_m * d[k]) + a[k] for k in range(3)])
+        origin + u·direction, plus the anchor's place in the shape (m); into ``out``
+        if given."""
+        out = np.empty(3) if out is None else out
+        o, d, a = self.pose.origin_m, self.direction, self._anchor_offset
+        for k in range(3):
+            out[k] = (o[k] + offset_m * d[k]) + a[k]
+        return out
 
     def distance(self, node_x: np.ndarray, offset_m: float, out_distance: np.ndarray,
                  out_normal: np.ndarray) -> None:
         """Signed distance [n] (m) and outward normal [n, 3] of every node, the tool
         displaced by ``offset_m`` along its direction."""
-        self.shape.evaluate(node_x, self.anchor_m(offset_m), self._rotation,
+        self.shape.evaluate(node_x, self.anchor_m(offset_m, self._anchor), self._rotation,
                             self.pose.aligned, out_distance, out_normal)
 
     def surface_velocity(self, speed_m_per_s: float) -> np.ndarray:

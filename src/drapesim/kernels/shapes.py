@@ -72,17 +72,6 @@ def _hemisphere_local(x, y, z, radius, axis):
     return r - radius, 1.0, 0.0, 0.0
 
 
-@njit(parallel=True, cache=True)
-def hemisphere_distance(node_x, anchor, rotation, aligned, radius, axis, out_distance,
-                        out_normal):
-    """Hemisphere of ``radius`` centred on the anchor, its pole towards local
-    ``axis``·z (+1 or −1), on a cylindrical shank of the same radius behind it."""
-    for n in prange(node_x.shape[0]):
-        x, y, z = _to_local(node_x, n, anchor, rotation, aligned)
-        d, nx, ny, nz = _hemisphere_local(x, y, z, radius, axis)
-        _store(out_distance, out_normal, n, d, nx, ny, nz, rotation, aligned)
-
-
 @njit(cache=True, inline="always")
 def _holed_platen_local(x, y, z, hole_radius, fillet_radius, facing):
     # in the meridian plane (s = r − hole_radius, w = facing·(−z) ≥ 0 inside the plate)
@@ -112,26 +101,6 @@ def _holed_platen_local(x, y, z, hole_radius, fillet_radius, facing):
     return d - fillet_radius, 0.0, 0.0, -facing * gw
 
 
-@njit(parallel=True, cache=True)
-def holed_platen_distance(node_x, anchor, rotation, aligned, hole_radius, fillet_radius,
-                          facing, out_distance, out_normal):
-    """Plate filling the half-space behind its face (the local plane z = 0 through the
-    anchor; facing = +1: the solid below it, −1: above) with a central hole about the
-    local z axis whose edge on the face is rounded by ``fillet_radius``."""
-    for n in prange(node_x.shape[0]):
-        x, y, z = _to_local(node_x, n, anchor, rotation, aligned)
-        d, nx, ny, nz = _holed_platen_local(x, y, z, hole_radius, fillet_radius, facing)
-        _store(out_distance, out_normal, n, d, nx, ny, nz, rotation, aligned)
-
-
-@njit(parallel=True, cache=True)
-def plane_distance(node_x, anchor, rotation, aligned, out_distance, out_normal):
-    """The half-space below the local plane z = 0 through the anchor."""
-    for n in prange(node_x.shape[0]):
-        x, y, z = _to_local(node_x, n, anchor, rotation, aligned)
-        _store(out_distance, out_normal, n, z, 0.0, 0.0, 1.0, rotation, aligned)
-
-
 @njit(cache=True, inline="always")
 def _cylinder_local(x, y, z, radius, half_length):
     r = math.sqrt(x * x + y * y)
@@ -151,17 +120,6 @@ def _cylinder_local(x, y, z, radius, half_length):
     if q >= a:  # nearest the mantle
         return q, ex, ey, 0.0
     return a, 0.0, 0.0, sz
-
-
-@njit(parallel=True, cache=True)
-def cylinder_distance(node_x, anchor, rotation, aligned, radius, half_length, out_distance,
-                      out_normal):
-    """Solid cylinder of ``radius`` about the local z axis, from −``half_length`` to
-    +``half_length`` along it, with flat caps."""
-    for n in prange(node_x.shape[0]):
-        x, y, z = _to_local(node_x, n, anchor, rotation, aligned)
-        d, nx, ny, nz = _cylinder_local(x, y, z, radius, half_length)
-        _store(out_distance, out_normal, n, d, nx, ny, nz, rotation, aligned)
 
 
 @njit(cache=True, inline="always")
@@ -186,13 +144,41 @@ def _box_local(x, y, z, hx, hy, hz):
     return qz, 0.0, 0.0, sz
 
 
+SHAPE_HEMISPHERE = 0
+"""params: radius, axis (±1): the hemisphere centred on the anchor, its pole towards
+local axis·z, on a cylindrical shank of the same radius behind it."""
+SHAPE_HOLED_PLATEN = 1
+"""params: hole radius, edge (fillet) radius, facing (+1: the solid below the local
+plane z = 0 through the anchor, −1: above), with the hole about the local z axis."""
+SHAPE_PLANE = 2
+"""No params: the half-space below the local plane z = 0 through the anchor."""
+SHAPE_CYLINDER = 3
+"""params: radius, half-length: a solid capped cylinder about the local z axis."""
+SHAPE_BOX = 4
+"""params: half-extents along the local x, y, z."""
+
+
+@njit(cache=True, inline="always")
+def _analytic_local(kind, params, x, y, z):
+    if kind == SHAPE_HEMISPHERE:
+        return _hemisphere_local(x, y, z, params[0], params[1])
+    if kind == SHAPE_HOLED_PLATEN:
+        return _holed_platen_local(x, y, z, params[0], params[1], params[2])
+    if kind == SHAPE_PLANE:
+        return z, 0.0, 0.0, 1.0
+    if kind == SHAPE_CYLINDER:
+        return _cylinder_local(x, y, z, params[0], params[1])
+    return _box_local(x, y, z, params[0], params[1], params[2])
+
+
 @njit(parallel=True, cache=True)
-def box_distance(node_x, anchor, rotation, aligned, hx, hy, hz, out_distance, out_normal):
-    """Solid box centred on the anchor with half-extents (hx, hy, hz) along the local
-    axes."""
+def analytic_distance(node_x, anchor, rotation, aligned, kind, params, out_distance,
+                      out_normal):
+    """Signed distance and outward normal of every node for the analytic shape ``kind``
+    (one of SHAPE_*) with its ``params`` [4] (m, or ±1 for an orientation)."""
     for n in prange(node_x.shape[0]):
         x, y, z = _to_local(node_x, n, anchor, rotation, aligned)
-        d, nx, ny, nz = _box_local(x, y, z, hx, hy, hz)
+        d, nx, ny, nz = _analytic_local(kind, params, x, y, z)
         _store(out_distance, out_normal, n, d, nx, ny, nz, rotation, aligned)
 
 
@@ -331,14 +317,14 @@ def band_distances(vertices, triangles, grid_origin, spacing, band, out_distance
     ``band`` before). Serial: each triangle visits the grid points of its bounding box
     grown by the band and keeps the smaller distance."""
     ni, nj, nk = out_distance.shape
+    dims = (ni, nj, nk)
     band_sq = band * band
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
     for t in range(triangles.shape[0]):
         a = triangles[t, 0]
         b = triangles[t, 1]
         c = triangles[t, 2]
-        lo = np.empty(3, dtype=np.int64)
-        hi = np.empty(3, dtype=np.int64)
-        dims = (ni, nj, nk)
         for k in range(3):
             vmin = min(vertices[a, k], vertices[b, k], vertices[c, k]) - band
             vmax = max(vertices[a, k], vertices[b, k], vertices[c, k]) + band

@@ -409,13 +409,35 @@ def hole_of(config: FormConfig) -> tuple[float, float]:
     return 0.5 * config.tools.hole_diameter_mm * 1e-3, config.tools.hole_edge_radius_mm * 1e-3
 
 
+def tool_shape(entry, facing: int = 1):
+    """The shape of a [[tool]] entry (config.ToolEntry) in metres; ``facing`` orients a
+    holed platen (+1: the solid below its face, a die; −1: above, a blank holder). A
+    hemisphere points its apex down (−z)."""
+    from drapesim.contact.shapes import Box, Cylinder, Plane
+    from drapesim.contact.surface_mesh import TriangulatedSurface
+
+    if entry.shape == "hemisphere":
+        return HemisphericalPunch(radius_m=0.5 * entry.diameter_mm * 1e-3, axis=-1)
+    if entry.shape == "cylinder":
+        return Cylinder(radius_m=0.5 * entry.diameter_mm * 1e-3,
+                        length_m=entry.length_mm * 1e-3)
+    if entry.shape == "box":
+        return Box(size_m=tuple(v * 1e-3 for v in entry.size_mm))
+    if entry.shape == "holed_platen":
+        return HoledPlaten(0.5 * entry.hole_diameter_mm * 1e-3, entry.edge_radius_mm * 1e-3,
+                           facing=facing)
+    if entry.shape == "plane":
+        return Plane()
+    return TriangulatedSurface.from_file(entry.file, units=entry.units,
+                                         grid_spacing_m=entry.grid_mm * 1e-3)
+
+
 def platen_tool(config: FormConfig, role: str, face_z_m: float) -> Tool:
     """The die (role "die": under the blank, its highest point at ``face_z_m``) or the
     blank holder ("blank_holder": on it, its lowest point at ``face_z_m``): the [[tool]]
     of that role, else [tools]' holed platen. Both move along z only (the die not at
     all, the blank holder under the force)."""
-    from drapesim.contact.shapes import Box, Plane
-    from drapesim.contact.surface_mesh import TriangulatedSurface
+    from drapesim.contact.shapes import Plane
 
     facing = 1 if role == "die" else -1
     name = "lower platen" if role == "die" else "upper platen"
@@ -424,23 +446,13 @@ def platen_tool(config: FormConfig, role: str, face_z_m: float) -> Tool:
         t = config.tools
         return Tool(HoledPlaten(0.5 * t.hole_diameter_mm * 1e-3, t.hole_edge_radius_mm * 1e-3,
                                 facing=facing), Pose((0.0, 0.0, face_z_m)), name=name)
-    if entry.shape == "holed_platen":
-        shape = HoledPlaten(0.5 * entry.hole_diameter_mm * 1e-3, entry.edge_radius_mm * 1e-3,
-                            facing=facing)
-    elif entry.shape == "plane":
-        shape = Plane()
-    elif entry.shape == "box":
-        shape = Box(size_m=tuple(v * 1e-3 for v in entry.size_mm))
-    else:
-        shape = TriangulatedSurface.from_file(entry.file, units=entry.units,
-                                              grid_spacing_m=entry.grid_mm * 1e-3)
+    shape = tool_shape(entry, facing)
     rotation = None
     if isinstance(shape, Plane) and role == "blank_holder":
         rotation = np.diag([1.0, -1.0, -1.0])  # the half-space above its face
-    pose = Pose((0.0, 0.0, 0.0), rotation)
     toward_blank = (0.0, 0.0, float(facing))
     # the point of the solid nearest the blank at the face height
-    z = face_z_m - facing * Tool(shape, pose).support(toward_blank)
+    z = face_z_m - facing * Tool(shape, Pose((0.0, 0.0, 0.0), rotation)).support(toward_blank)
     return Tool(shape, Pose((entry.axis_mm[0] * 1e-3, entry.axis_mm[1] * 1e-3, z), rotation),
                 name=name)
 
@@ -448,24 +460,11 @@ def platen_tool(config: FormConfig, role: str, face_z_m: float) -> Tool:
 def punch_shape_of(config: FormConfig):
     """(shape, (x, y) of its origin [m], the config field it comes from) of the punch:
     the [[tool]] of role punch, else [tools]' hemisphere (apex down)."""
-    from drapesim.contact.shapes import Box, Cylinder
-    from drapesim.contact.surface_mesh import TriangulatedSurface
-
     entry = next((e for e in config.tool if e.role == "punch"), None)
     if entry is None:
         return (HemisphericalPunch(radius_m=0.5 * config.tools.punch_diameter_mm * 1e-3,
                                    axis=-1), (0.0, 0.0), "tools.punch_diameter_mm")
-    xy = (entry.axis_mm[0] * 1e-3, entry.axis_mm[1] * 1e-3)
-    if entry.shape == "hemisphere":
-        shape = HemisphericalPunch(radius_m=0.5 * entry.diameter_mm * 1e-3, axis=-1)
-    elif entry.shape == "cylinder":
-        shape = Cylinder(radius_m=0.5 * entry.diameter_mm * 1e-3, length_m=entry.length_mm * 1e-3)
-    elif entry.shape == "box":
-        shape = Box(size_m=tuple(v * 1e-3 for v in entry.size_mm))
-    else:
-        shape = TriangulatedSurface.from_file(entry.file, units=entry.units,
-                                              grid_spacing_m=entry.grid_mm * 1e-3)
-    return shape, xy, "tool"
+    return tool_shape(entry), (entry.axis_mm[0] * 1e-3, entry.axis_mm[1] * 1e-3), "tool"
 
 
 def punch_direction(config: FormConfig) -> tuple[float, float, float]:
@@ -748,11 +747,8 @@ class _Recorder:
         formed = np.hypot(centres[:, 0], centres[:, 1]) < hole
         plies = []
         punch = su.stage.punch.tool
-        outlines = [(0.5 * su.config.tools.punch_diameter_mm if not su.config.tool
-                     else 1e3 * punch_radius_m(punch.shape, punch.pose.origin_m[:2]),
-                     "punch"),
-                    (0.5 * su.config.tools.hole_diameter_mm if not su.config.tool
-                     else 1e3 * hole, "hole")]
+        outlines = [(1e3 * punch_radius_m(punch.shape, punch.pose.origin_m[:2]), "punch"),
+                    (1e3 * hole, "hole")]
         lim = float(np.max(np.abs(shear_deg))) or 1.0
         criteria = defect_criteria(su.config, su.fabric)
         classes = defects.classify(fields.shear_rad, fields.strain, criteria)
@@ -828,10 +824,9 @@ def run(config: FormConfig, fabric: Fabric, out_dir, *, progress: bool = True) -
 
     setup = build(config, fabric)  # geometry errors before anything is written
     from drapesim.checkpoint import CHECKPOINT_NAME
-
-    # a new run in an old folder must not resume or report the old one
     from drapesim.run import FAILURE_NAME
 
+    # a new run in an old folder must not resume or report the old one
     out = prepare_out_dir(out_dir, stale=("summary.json", CHECKPOINT_NAME, FAILURE_NAME))
     write_run_inputs(out, config, fabric)
     return _execute(setup, out, progress=progress)
@@ -1157,7 +1152,6 @@ def _write_failure(harness, su: FormingSetup, solver, exc) -> None:
         return kept
 
     exc.punch_mm = su.motion.offset_m(exc.time_s) * 1e3
-    harness.write_failure(solver, exc, {
-        "punch_mm": exc.punch_mm,
-        "last_good": {"punch_mm": su.motion.offset_m(solver.last_good_time_s) * 1e3}},
-        keep)
+    harness.write_failure(solver, exc, keep, extra={"punch_mm": exc.punch_mm},
+                          last_good_extra={
+                              "punch_mm": su.motion.offset_m(solver.last_good_time_s) * 1e3})

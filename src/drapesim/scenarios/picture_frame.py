@@ -293,6 +293,9 @@ def _after_travel(displacement_mm: np.ndarray, fraction: float = 0.1) -> np.ndar
 RUN_INPUTS = ("picture_frame.toml", "material.toml")
 """Inputs a picture-frame run keeps beside its results (what resumes it): its options
 and its material."""
+RUN_OPTIONS = ("direction", "samples", "every_min")
+"""The keys of picture_frame.toml that are the run's, not setup()'s arguments."""
+SETUP_NAMES = {"max_displacement_mm": "max_displacement_mm_"}
 RECORD_FIELDS = tuple(FrameSample.__dataclass_fields__)
 """Columns of the checkpointed samples (FrameSample's fields, in order)."""
 
@@ -308,20 +311,20 @@ def run(fabric: Fabric, direction: str, out_dir, *, element_size_mm: float = 1.0
     rate resolved) and material.toml beside the results, checkpoint.npz at the start,
     every ``every_min`` minutes and on SIGINT/SIGTERM (RunInterrupted), failure.json
     with last_good.vtu after an instability; ``resume(out_dir)`` continues bitwise."""
+    from drapesim.checkpoint import CHECKPOINT_NAME
     from drapesim.io.results import prepare_out_dir
     from drapesim.run import FAILURE_NAME
 
     su = setup(fabric, direction, element_size_mm=element_size_mm,
                max_displacement_mm_=max_displacement_mm_, ramp_rate_per_s=ramp_rate_per_s,
                unload_fraction=unload_fraction, **setup_kwargs)
-    from drapesim.checkpoint import CHECKPOINT_NAME
-
     out = prepare_out_dir(out_dir, stale=("summary.json", CHECKPOINT_NAME, FAILURE_NAME))
-    options = {"direction": direction, "element_size_mm": element_size_mm,
-               "max_displacement_mm": max_displacement_mm_,
+    # setup()'s own arguments, the ramp rate resolved (so that a resume rebuilds the
+    # same test whatever the default), and the run's
+    options = {"direction": direction, "samples": samples, "every_min": every_min,
+               "element_size_mm": element_size_mm, "max_displacement_mm": max_displacement_mm_,
                "ramp_rate_per_s": su.control.ramp.rate_per_s,
-               "unload_fraction": unload_fraction, "samples": samples,
-               "every_min": every_min, **setup_kwargs}
+               "unload_fraction": unload_fraction, **setup_kwargs}
     _write_inputs(out, options, fabric)
     return _execute(su, fabric, out, options, progress=progress)
 
@@ -358,13 +361,10 @@ def resume(out_dir, *, progress: bool = True) -> dict:
                                   "drapesim picture-frame")
     options = tomllib.loads((out / RUN_INPUTS[0]).read_text(encoding="utf-8"))
     fabric = load_material(out / RUN_INPUTS[1])
-    setup_args = {k: v for k, v in options.items()
-                  if k not in ("direction", "element_size_mm", "max_displacement_mm",
-                               "ramp_rate_per_s", "unload_fraction", "samples", "every_min")}
-    su = setup(fabric, options["direction"], element_size_mm=options["element_size_mm"],
-               max_displacement_mm_=options.get("max_displacement_mm"),
-               ramp_rate_per_s=options["ramp_rate_per_s"],
-               unload_fraction=options["unload_fraction"], **setup_args)
+    # (the file says max_displacement_mm, setup() max_displacement_mm_)
+    setup_args = {SETUP_NAMES.get(k, k): v for k, v in options.items()
+                  if k not in RUN_OPTIONS}
+    su = setup(fabric, options["direction"], **setup_args)
     return _execute(su, fabric, out, options, progress=progress, checkpoint=(arrays, meta))
 
 
@@ -432,7 +432,7 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
                       {"displacement_mm": (x - su.model.node_X) * 1e3})
             return ["last_good.vtu"]
 
-        harness.write_failure(solver, exc, {}, keep)
+        harness.write_failure(solver, exc, keep)
         raise
 
     d = np.array([r.displacement_mm for r in records])
