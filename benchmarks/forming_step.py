@@ -34,21 +34,12 @@ from drapesim.checkpoint import read_checkpoint
 from drapesim.config import FormConfig, load_form_config, with_overrides
 from drapesim.materials import load_material
 from drapesim.scenarios import hemisphere
-from drapesim.solver import ExplicitSolver, HeldNodes
 
 
 def _timed(totals: dict, name: str, fn, *args) -> None:
     start = time.perf_counter()
     fn(*args)
     totals[name] = totals.get(name, 0.0) + time.perf_counter() - start
-
-
-def _apply_tools(solver, setup, t: float, args: tuple) -> None:
-    stage = setup.stage
-    stage.punch.apply(solver, -setup.motion.offset_m(t), -setup.motion.velocity_m_per_s(t),
-                      *args)
-    stage.lower.apply(solver, 0.0, 0.0, *args)
-    stage.upper.apply(solver, stage.platen_z_m, stage.platen_v_m_per_s, *args)
 
 
 def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None,
@@ -70,8 +61,7 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
                                            implicit_contact_sweeps})
     setup = hemisphere.build(config, fabric)
     model, stage = setup.model, setup.stage
-    solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
-                            output_every=10**9, stages=[stage])
+    solver = setup.solver(output_every=10**9)
     punch_mm = 0.0
     if checkpoint_dir is not None:
         arrays, meta = read_checkpoint(checkpoint_dir / "checkpoint.npz")
@@ -84,19 +74,17 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         solver.step()
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     parts: dict[str, float] = {}
-    args = (stage.contact_offset_m, stage.alpha, stage.damping)
+    s, control, dt = solver.state, solver.control, solver.dt
     for _ in range(steps):
-        s = solver.state
-        t = s.time_s
         _timed(parts, "membrane", solver.internal_forces)
         s.node_ext_force[:] = 0.0
-        _timed(parts, "tools", _apply_tools, solver, setup, t, args)
-        _timed(parts, "ply-ply", stage.apply_plyply, solver)
-        stage._reaction_N = -float(np.sum(stage.upper.force_along))
+        _timed(parts, "tools", stage.apply_tools, model, s, control, dt)
+        _timed(parts, "ply-ply", stage.apply_plyply, model, s, dt)
+        s.parts["press"].reaction_N = -float(np.sum(s.parts["upper"].force_along))
         _timed(parts, "update", solver.advance)
         # the blank holder's update and, with yarn stiffness scaling, the implicit
         # normal contact
-        _timed(parts, "after update", stage.after_advance, solver)
+        _timed(parts, "after update", stage.after_advance, model, s, control, dt)
     start = time.perf_counter()
     for _ in range(steps):
         solver.step()

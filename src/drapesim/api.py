@@ -61,7 +61,7 @@ def _material_of(config: FormConfig, material: str | Path | Fabric | None) -> Fa
 
 def build(config: FormConfig, material: str | Path | Fabric | None = None):
     """The model, tools and stage of a configuration without running it
-    (scenarios.hemisphere.FormingSetup): meshes, node and element ranges per ply."""
+    (drapesim.forming.setup.FormingSetup): meshes, node and element ranges per ply."""
     from drapesim.scenarios import hemisphere
 
     return hemisphere.build(config, _material_of(config, material))
@@ -113,12 +113,13 @@ def form(config: FormConfig, material: str | Path | Fabric | None = None, *,
     """Run ``drapesim form`` on a configuration (the command calls this): the memory
     guard (``force`` skips it), the folder checks and lock, the files in ``out``.
     Returns the finished run."""
+    from drapesim.forming.setup import element_count
     from drapesim.io.outdir import FORM_RESULTS, owned_out_dir
     from drapesim.resources import check_memory, output_bytes
     from drapesim.scenarios import hemisphere
 
     fabric = _material_of(config, material)
-    elements = hemisphere.element_count(config)
+    elements = element_count(config)
     check_memory(elements, config.mesh.element_size_mm, force=force)
     with owned_out_dir(out, command=command, results=FORM_RESULTS, overwrite=overwrite,
                        expected_bytes=output_bytes(elements, len(config.process.frames_mm))):

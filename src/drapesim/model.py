@@ -7,6 +7,7 @@ attribute docstrings.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,6 +157,15 @@ class Model:
     """f: the yarns' tensile stiffness E·t is taken f times (yarn stiffness scaling, a
     longer stable step by 1/√f); their compressive stiffness κ·E·t and the hourglass
     stiffness stay those of the material (docs/decisions.md)."""
+
+    def __post_init__(self):
+        # immutable to the last element: the time loop, the stages and the output only
+        # read the Model (what changes is in drapesim.state.State); an attempt to write
+        # raises at once instead of corrupting the next run built from it
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
 
     @property
     def node_count(self) -> int:

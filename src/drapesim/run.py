@@ -1,9 +1,11 @@
 """The run harness every scenario runs through: the run folder's checkpoints, the
 signals that stop a run with one, the instability diagnostic, and the resume checks.
 
-A scenario builds its case and solver and hands the harness three things: ``kind`` (the
+A checkpoint is the solver's State (drapesim.state, its stages' parts included) and its
+Control (drapesim.control) serialised. A scenario builds its case and solver and hands
+the harness three things: ``kind`` (the
 name its checkpoints carry), a ``payload(solver) -> (arrays, meta)`` callback with what
-it needs besides the solver's own state (histories, contact state, recorder), and, on
+it needs besides the solver's own state (its recorder's histories and frames), and, on
 an instability, the pieces of the last good state worth keeping. The harness writes
 ``checkpoint.npz`` at the start, at the scenario's chosen steps, every so many minutes
 and on SIGINT/SIGTERM (then raises RunInterrupted), ``failure.json`` on
@@ -54,13 +56,16 @@ class Harness:
         return self.earlier_wall_s + time.perf_counter() - self.wall0
 
     def write(self, solver, reason: str) -> Path:
-        """Write the checkpoint: the solver's state plus the scenario's payload."""
+        """Write the checkpoint: the solver's State and its Control (``describe()``),
+        plus the scenario's payload."""
         arrays, scalars = solver.checkpoint_data()
         extra_arrays, extra_meta = self.payload(solver)
         arrays.update(extra_arrays)
+        control = solver.control
         meta = {"kind": self.kind, "reason": reason, "inputs_sha256": self.inputs_sha256,
-                "threads": numba.get_num_threads(), "solver": scalars, **extra_meta,
-                "run_wall_s": self.wall_s()}
+                "threads": numba.get_num_threads(), "solver": scalars,
+                "control": control.describe() if hasattr(control, "describe") else None,
+                **extra_meta, "run_wall_s": self.wall_s()}
         return write_checkpoint(self.out / CHECKPOINT_NAME, arrays, meta)
 
     def attach(self, solver, *, at_steps=(), every_min: float = 0.0,

@@ -73,15 +73,25 @@ class RunInterrupted(RuntimeError):
 
 
 class Stage(Protocol):
-    """Extra physics between the internal forces and the update (contact, tools)."""
+    """Extra physics between the internal forces and the update (contact, tools).
 
-    def apply_forces(self, solver: ExplicitSolver) -> None:
-        """Add external forces to ``solver.state.node_ext_force`` (zeroed before)."""
+    A stage is called with the run's (model, state, control, dt): the fixed Model, the
+    State it advances (its own parts in ``state.parts``, made by ``initial_state``), the
+    Control that prescribes the inputs, and the step [s]. It keeps no state of its own
+    beyond work arrays that a step rewrites before it reads them.
+    """
 
-    def after_advance(self, solver: ExplicitSolver) -> None:
-        """Move what the stage owns (tools) to the end of the step."""
+    def initial_state(self, model: Model) -> dict:
+        """The stage's parts of the State before the first step (state.Part by name)."""
 
-    def energy_terms(self, solver: ExplicitSolver) -> tuple[float, float]:
+    def apply_forces(self, model: Model, state: State, control: Control, dt: float) -> None:
+        """Add external forces to ``state.node_ext_force`` (zeroed before)."""
+
+    def after_advance(self, model: Model, state: State, control: Control, dt: float) -> None:
+        """Move what the stage drives (tools) to the end of the step."""
+
+    def energy_terms(self, model: Model, state: State, control: Control, dt: float
+                     ) -> tuple[float, float]:
         """(work put in by the stage's tools so far, energy it holds or dissipated) [J]."""
 
 
@@ -265,6 +275,11 @@ class ExplicitSolver:
         self.control = control
         self.stages = list(stages or [])
         self.state = State.initial(model)
+        for stage in self.stages:
+            parts = stage.initial_state(model)
+            if set(parts) & set(self.state.parts):
+                raise ValueError(f"stages name the same State parts: {sorted(parts)}")
+            self.state.parts.update(parts)
         self.fields = ElementFields.allocate(model.element_count)
         self.dt = float(time_step_s if time_step_s is not None else model.time_step_s)
         if not self.dt > 0:
@@ -322,15 +337,25 @@ class ExplicitSolver:
         s.time_s += dt
         s.step += 1
 
+    def apply_stage_forces(self) -> None:
+        """The stages' external forces at the step's start (zeroed first)."""
+        args = (self.model, self.state, self.control, self.dt)
+        self.state.node_ext_force[:] = 0.0
+        for stage in self.stages:
+            stage.apply_forces(*args)
+
+    def after_advance(self) -> None:
+        """The stages' corrections and tool moves to the step's end."""
+        args = (self.model, self.state, self.control, self.dt)
+        for stage in self.stages:
+            stage.after_advance(*args)
+
     def step(self) -> None:
         self.internal_forces()
         if self.stages:
-            self.state.node_ext_force[:] = 0.0
-            for stage in self.stages:
-                stage.apply_forces(self)
+            self.apply_stage_forces()
         self.advance()
-        for stage in self.stages:
-            stage.after_advance(self)
+        self.after_advance()
 
     def evaluate_fields(self) -> None:
         """Element fields at the current positions (stored energy, hourglass, shear...)."""
@@ -346,20 +371,17 @@ class ExplicitSolver:
         s = self.state
         self.internal_forces()
         if self.stages:
-            s.node_ext_force[:] = 0.0
-            for stage in self.stages:
-                stage.apply_forces(self)
+            self.apply_stage_forces()
         self.evaluate_fields()
         t_n = s.time_s
         work_before = s.external_work_J
         np.copyto(s.scratch_v, s.node_v)
         np.copyto(s.scratch_x, s.node_x)
         self.advance()
-        for stage in self.stages:
-            stage.after_advance(self)
+        self.after_advance()
         tool_work = contact = 0.0
         for stage in self.stages:
-            w, c = stage.energy_terms(self)
+            w, c = stage.energy_terms(self.model, s, self.control, self.dt)
             tool_work += w
             contact += c
         # the prescribed work booked in this step spans [t_n − dt/2, t_n + dt/2]
@@ -543,14 +565,25 @@ class ExplicitSolver:
                     "elem_viscous_work", "elem_flag")
 
     def checkpoint_data(self) -> tuple[dict[str, np.ndarray], dict]:
-        """(arrays, scalars) that restore() needs to continue bitwise."""
+        """(arrays, scalars) that restore() needs to continue bitwise: the State (its
+        parts' arrays as "state.<part>.<name>", their numbers under "parts") and the
+        energy history."""
         s = self.state
         arrays = {f"state.{n}": getattr(s, n) for n in self.STATE_ARRAYS}
+        parts = {}
+        for name, part in s.parts.items():
+            part_arrays, parts[name] = part.checkpoint_data()
+            arrays.update({f"state.{name}.{a}": v for a, v in part_arrays.items()})
         arrays["stats.energies"] = energies_to_array(self.stats.energies)
         scalars = {"step": s.step, "time_s": s.time_s, "external_work_J": s.external_work_J,
                    "initial_J": self._initial_J, "loop_wall_s": self.stats.loop_wall_s,
-                   "wall_s": self.stats.wall_s, "dt": self.dt}
+                   "wall_s": self.stats.wall_s, "dt": self.dt, "parts": parts}
         return arrays, scalars
+
+    def part_array_names(self) -> list[str]:
+        """The checkpoint's keys of the parts' arrays that a restore needs."""
+        return [f"state.{name}.{a}" for name, part in self.state.parts.items()
+                for a in part.ARRAYS if a not in part.OPTIONAL]
 
     def restore(self, arrays: dict[str, np.ndarray], scalars: dict) -> None:
         """Put back what checkpoint_data() returned (same model)."""
@@ -560,6 +593,11 @@ class ExplicitSolver:
         s = self.state
         for n in self.STATE_ARRAYS:
             copy_into(getattr(s, n), arrays[f"state.{n}"], f"state.{n}")
+        part_scalars = scalars.get("parts", {})
+        for name, part in s.parts.items():
+            prefix = f"state.{name}."
+            part.restore({k[len(prefix):]: v for k, v in arrays.items()
+                          if k.startswith(prefix)}, part_scalars.get(name, {}), name)
         s.step = int(scalars["step"])
         s.time_s = float(scalars["time_s"])
         s.external_work_J = float(scalars["external_work_J"])
@@ -697,3 +735,8 @@ class HeldNodes:
     def fill_affine(self, time_s: float, out: np.ndarray) -> None:
         out[:, :] = 0.0
         out[0, 0] = out[1, 1] = out[2, 2] = 1.0
+
+    def describe(self) -> dict:
+        """The Control as plain numbers (what a checkpoint keeps)."""
+        return {"kind": "held_nodes", "duration_s": self.duration_s,
+                "nodes": self.prescribed_nodes.tolist()}

@@ -82,6 +82,7 @@ def run_variant(config_dict: dict, run_dir: str, numba_threads: int) -> dict:
     import numba
 
     from drapesim.config import FormConfig
+    from drapesim.forming.inputs import can_resume
     from drapesim.materials import DEFAULT_MATERIAL, load_material
     from drapesim.scenarios import hemisphere
 
@@ -89,7 +90,7 @@ def run_variant(config_dict: dict, run_dir: str, numba_threads: int) -> dict:
     cfg = FormConfig.model_validate(config_dict)
     material = cfg.material.file or cfg.material.name or DEFAULT_MATERIAL
     fabric = load_material(material)
-    if hemisphere.can_resume(cfg, fabric, Path(run_dir)):
+    if can_resume(cfg, fabric, Path(run_dir)):
         return hemisphere.resume(run_dir, progress=False)
     return hemisphere.run(cfg, fabric, Path(run_dir), progress=False)
 

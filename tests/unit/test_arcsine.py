@@ -29,4 +29,11 @@ def test_arcsine_is_odd_and_exact_at_the_ends():
 
 
 def test_coefficients_are_the_documented_fit():
-    assert np.allclose(fit_coefficients(), COEFFICIENTS, rtol=1e-9, atol=0.0)
+    # the polynomial, not its coefficients: the degree-11 least squares is conditioned
+    # such that LAPACK builds differ in the higher coefficients (3e-4 relative measured
+    # with numpy 2.4.6 against the stored ones) while the polynomial's values agree to
+    # the last bit or two (1.7e-16 relative)
+    t = np.linspace(0.0, 0.25, 10_001)
+    refit = np.polynomial.polynomial.polyval(t, fit_coefficients())
+    stored = np.polynomial.polynomial.polyval(t, COEFFICIENTS)
+    assert np.max(np.abs(refit - stored) / np.abs(stored)) < 5e-16

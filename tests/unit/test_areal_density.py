@@ -12,7 +12,6 @@ from drapesim import api
 from drapesim.contact.shapes import HoledPlaten, Pose, Tool
 from drapesim.kernels.contact import element_area_ratios, rigid_contact
 from drapesim.materials import load_material
-from drapesim.solver import ExplicitSolver, HeldNodes
 
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 """The direction of the reference tools' motion."""
@@ -84,25 +83,25 @@ def test_tool_forces_are_the_gradient_of_the_compaction_energy():
                              friction_tool_fabric=0.0)
     setup = api.build(config)
     model, stage = setup.model, setup.stage
-    solver = ExplicitSolver(model, HeldNodes.of(model, [], setup.motion.duration_s),
-                            stages=[stage])
+    solver = setup.solver()
     state = solver.state
     rng = np.random.default_rng(1)
     state.node_x[:, :2] += rng.uniform(-3e-3, 3e-3, (model.node_count, 2))
     state.node_x[:, 2] += rng.uniform(-0.05e-3, 0.05e-3, model.node_count)
-    stage.platen_z_m = -0.25e-3
+    state.parts["upper"].offset_m = -0.25e-3
 
     def energy_and_force():
         state.node_ext_force[:] = 0.0
-        stage.apply_tools(solver)
-        energy = sum(float(np.sum(c.penalty_energy))
-                     for c in (stage.punch, stage.lower, stage.upper))
+        stage.apply_tools(model, state, solver.control, solver.dt)
+        energy = sum(float(np.sum(state.parts[c].penalty_energy))
+                     for c in ("punch", "lower", "upper"))
         return energy, state.node_ext_force.copy()
 
     _, force = energy_and_force()
     ratio = stage.punch.node_area_ratio
     assert ratio.min() < 0.9 and ratio.max() > 1.1, "J varies"
-    pressed = np.nonzero(stage.upper.normal_force + stage.lower.normal_force)[0]
+    pressed = np.nonzero(state.parts["upper"].normal_force
+                         + state.parts["lower"].normal_force)[0]
     assert pressed.size > 100
     step = 1e-8
     for i in pressed[::20]:

@@ -87,15 +87,13 @@ def test_a_rate_too_strong_for_the_time_step_is_refused():
 
 
 def test_forming_with_damping_keeps_the_energy_balance():
-    from drapesim.solver import ExplicitSolver, HeldNodes
-
     su = hs.build(_config(3000.0), load_material("fcim359"))
-    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
-                            output_every=200, stages=[su.stage])
+    solver = su.solver(output_every=200)
     solver.run(progress=False)
     energies = solver.stats.energies
     final = energies[-1]
-    assert su.stage.flange_damping_loss_J > 0.01 * final.input_J, "the damping did work"
+    loss = solver.state.parts["press"].flange_damping_loss_J
+    assert loss > 0.01 * final.input_J, "the damping did work"
     # judged after the clamping phase (before it the energies are ~1e-6 J); an
     # unbooked loss of the damping's size would show as a 1 % error
     late = [e for e in energies if e.time_s > su.motion.clamp_s]

@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from drapesim.cli import app
-from drapesim.scenarios.hemisphere import HISTORY_COLUMNS
+from drapesim.forming.recorder import HISTORY_COLUMNS
 
 
 def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
@@ -55,8 +55,8 @@ def test_form_writes_the_promised_outputs(tmp_path, two_frame_forming_config):
     assert "ply1_10mm.vtu" in (out / "results.pvd").read_text()
     # the resolved configuration is kept with the results and reruns the same case
     from drapesim.config import load_form_config
+    from drapesim.forming.inputs import resolved_config
     from drapesim.materials import load_material
-    from drapesim.scenarios.hemisphere import resolved_config
 
     again, _ = load_form_config(out / "config.toml")
     original, _ = load_form_config(cfg)
@@ -149,8 +149,8 @@ def test_form_refuses_the_yarn_stiffness_scaling_with_the_stiff_penalty(tmp_path
     assert "compaction" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "run").exists()
     from drapesim.config import FormConfig
+    from drapesim.forming.setup import yarn_modulus_factor
     from drapesim.materials import load_material
-    from drapesim.scenarios.hemisphere import yarn_modulus_factor
 
     penalty = FormConfig.model_validate({"tools": {"fabric_compaction": False}})
     assert yarn_modulus_factor(penalty, load_material("fcim359")) == 1.0
@@ -163,7 +163,7 @@ def test_a_punch_read_from_stl_runs_like_the_analytic_one_and_travels_with_the_r
     import tomllib
     from pathlib import Path
 
-    from drapesim.scenarios.hemisphere import _inputs_digest
+    from drapesim.forming.inputs import inputs_digest
 
     stl = Path(__file__).resolve().parents[2] / "examples" / "hemisphere_punch.stl"
     folder = tmp_path / "case"
@@ -194,10 +194,10 @@ def test_a_punch_read_from_stl_runs_like_the_analytic_one_and_travels_with_the_r
             assert abs(pa["shear_deg"][key] - value) < 0.2, key
     assert a["punch_force_N"] == pytest.approx(b["punch_force_N"], rel=0.02)
     # the inputs' digest (what --resume checks) covers the surface file
-    before = _inputs_digest(out)
+    before = inputs_digest(out)
     with (out / "tool_punch.stl").open("ab") as f:
         f.write(b"\0")
-    assert _inputs_digest(out) != before
+    assert inputs_digest(out) != before
 
 
 def test_the_die_and_blank_holder_given_as_tools_are_those_of_the_tools_section(

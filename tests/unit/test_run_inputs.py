@@ -1,5 +1,5 @@
 """The run's config.toml reruns the same case under later defaults; older ones resume
-with the values of their time (scenarios.hemisphere.resolved_config, LEGACY_DEFAULTS)."""
+with the values of their time (drapesim.forming.inputs.resolved_config, LEGACY_DEFAULTS)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import tomllib
 import pytest
 
 from drapesim.config import FormConfig
+from drapesim.forming import inputs as hs
+from drapesim.forming.motion import default_punch_time_s
+from drapesim.forming.setup import yarn_modulus_factor
 from drapesim.materials import load_material
-from drapesim.scenarios import hemisphere as hs
 
 
 def _config(**process):
@@ -21,7 +23,7 @@ def _config(**process):
 def test_the_rendered_config_names_the_computed_punch_time():
     text, _ = hs.render_run_inputs(_config(), load_material("fcim359"))
     written = tomllib.loads(text)["process"]["punch_time_ms"]
-    assert written == pytest.approx(hs.default_punch_time_s(_config()) * 1e3, rel=1e-12)
+    assert written == pytest.approx(default_punch_time_s(_config()) * 1e3, rel=1e-12)
     # an explicit one is kept
     text, _ = hs.render_run_inputs(_config(punch_time_ms=77.0), load_material("fcim359"))
     assert tomllib.loads(text)["process"]["punch_time_ms"] == 77.0
@@ -38,20 +40,20 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
                                             "implicit_contact_sweeps")))
     path = tmp_path / "config.toml"
     path.write_text(old, encoding="utf-8")
-    legacy = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(old)), path)
+    legacy = hs.with_legacy_defaults(FormConfig.model_validate(tomllib.loads(old)), path)
     assert legacy.process.punch_time_ms == pytest.approx(140.0 * math.sqrt(32.0 / 50.0))
     assert legacy.numerics.flange_damping_per_s == 0.0
     assert legacy.tools.fabric_compaction is False
     assert legacy.numerics.contact_geometry_every == 1
     assert legacy.numerics.yarn_modulus_factor == 1.0  # the plain scheme of its time
-    assert hs.yarn_modulus_factor(legacy, load_material("fcim359")) == 1.0
+    assert yarn_modulus_factor(legacy, load_material("fcim359")) == 1.0
     # a file that names them keeps its values
     path.write_text(text, encoding="utf-8")
-    current = hs._with_legacy_defaults(FormConfig.model_validate(tomllib.loads(text)), path)
+    current = hs.with_legacy_defaults(FormConfig.model_validate(tomllib.loads(text)), path)
     assert current.numerics.flange_damping_per_s == 500.0
     assert current.tools.fabric_compaction is True
     assert current.numerics.contact_geometry_every == 10
     assert current.numerics.yarn_modulus_factor == 0.1
     assert tomllib.loads(text)["numerics"]["implicit_contact_sweeps"] == 1
     assert current.process.punch_time_ms == pytest.approx(
-        hs.default_punch_time_s(cfg) * 1e3)
+        default_punch_time_s(cfg) * 1e3)

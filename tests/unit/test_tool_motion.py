@@ -11,7 +11,6 @@ import pytest
 from drapesim.config import FormConfig
 from drapesim.materials import load_material
 from drapesim.scenarios import hemisphere as hs
-from drapesim.solver import ExplicitSolver, HeldNodes
 
 TILT_DEG = 15.0
 
@@ -31,17 +30,16 @@ def _config(stroke_direction):
 
 def _run(stroke_direction):
     su = hs.build(_config(stroke_direction), load_material("fcim359"))
-    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
-                            output_every=200, stages=[su.stage])
+    solver = su.solver(output_every=200)
     solver.run(progress=False)
     late = [e for e in solver.stats.energies if e.time_s > su.motion.clamp_s]
-    return su, late
+    return su, solver, late
 
 
 @pytest.mark.parametrize("tilt_deg", [0.0, TILT_DEG])
 def test_a_tilted_punch_keeps_the_energy_account(tilt_deg):
     t = math.radians(tilt_deg)
-    su, late = _run([math.sin(t), 0.0, -math.cos(t)])
+    su, solver, late = _run([math.sin(t), 0.0, -math.cos(t)])
     punch = su.stage.punch
     # the punch went down the tilted stroke: its apex 10 mm along the direction
     start = punch.tool.anchor_m(0.0)
@@ -53,20 +51,41 @@ def test_a_tilted_punch_keeps_the_energy_account(tilt_deg):
     # to the moving surface. Measured: 0.11 % (vertical, in the first steps of the
     # stroke) and 0.027 % (tilted); kernels told only the stroke's z part (a z-only
     # tool moved sideways) leave 1.9 % unbooked
-    assert float(np.sum(punch.tool_work)) > 1e-3
+    assert float(np.sum(solver.state.parts["punch"].tool_work)) > 1e-3
     assert max(e.balance_error_percent for e in late) < 0.2
 
 
-def test_a_checkpoint_naming_the_old_z_force_restores_into_the_force_along_the_tool():
-    # checkpoints written before tools moved in any direction call it force_z
+def test_a_checkpoint_of_the_layout_before_the_state_held_the_contacts_restores():
+    # checkpoints written before the State held the stage's parts kept them as
+    # "stage.<contact>.<array>" with the platen's numbers in meta "stage", and before
+    # tools moved in any direction called the force along the tool force_z
     config = FormConfig.model_validate({"mesh": {"element_size_mm": 20.0}})
     su = hs.build(config, load_material("fcim359"))
+    solver = su.solver()
     rng = np.random.default_rng(0)
-    arrays, scalars = su.stage.checkpoint_data()
-    old = {k.replace(".force_along", ".force_z"):
-           rng.normal(size=v.shape) if v.dtype == float else v.copy()
-           for k, v in arrays.items()}
+    arrays, scalars = solver.checkpoint_data()
+    old = {}
+    for k, v in arrays.items():
+        value = rng.normal(size=v.shape) if v.dtype == float else v.copy()
+        if k.count(".") == 2:  # a part's array: state.<part>.<name>
+            k = "stage." + k[len("state."):].replace(".force_along", ".force_z")
+        old[k] = value
+    stage_scalars = {"platen_z_m": -1.5e-4, "platen_v_m_per_s": 2e-3, "bhf_work_J": 0.25,
+                     "_reaction_N": 1100.0, "plyply0.steps_since": 17,
+                     "plyply1.steps_since": 17}
+    meta = {"solver": {k: v for k, v in scalars.items() if k != "parts"},
+            "stage": stage_scalars}
     fresh = hs.build(config, load_material("fcim359"))
-    fresh.stage.restore(old, scalars)
-    np.testing.assert_array_equal(fresh.stage.punch.force_along, old["punch.force_z"])
-    np.testing.assert_array_equal(fresh.stage.upper.normal, old["upper.normal"])
+    restored = fresh.solver()
+    hs.restore_state(restored, fresh, old, meta)
+    parts = restored.state.parts
+    np.testing.assert_array_equal(parts["punch"].force_along, old["stage.punch.force_z"])
+    np.testing.assert_array_equal(parts["upper"].normal, old["stage.upper.normal"])
+    np.testing.assert_array_equal(parts["plyply1"].contact_weights,
+                                  old["stage.plyply1.contact_weights"])
+    assert (parts["upper"].offset_m, parts["upper"].velocity_m_per_s) == (-1.5e-4, 2e-3)
+    assert (parts["press"].bhf_work_J, parts["press"].reaction_N) == (0.25, 1100.0)
+    assert parts["press"].flange_damping_loss_J == 0.0  # (absent then: none)
+    # (absent then: the geometry is updated at the next step)
+    assert parts["plyply0"].steps_since == 17
+    assert parts["plyply0"].since_geometry == su.stage.ply_pairs[0].geometry_every

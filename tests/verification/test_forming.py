@@ -15,7 +15,6 @@ import pytest
 from drapesim.config import FormConfig
 from drapesim.materials import load_material, woven_law
 from drapesim.scenarios import hemisphere as hs
-from drapesim.solver import ExplicitSolver, HeldNodes
 
 
 def test_clamping_two_plies_balances_force_and_energy():
@@ -24,16 +23,16 @@ def test_clamping_two_plies_balances_force_and_energy():
         "tools": {"fabric_compaction": False},
         "process": {"punch_stroke_mm": 0.001, "frames_mm": [0.001], "punch_time_ms": 5.0}})
     su = hs.build(cfg, load_material("fcim359"))
-    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
-                            output_every=500, stages=[su.stage])
+    solver = su.solver(output_every=500)
     solver.run(progress=False)
-    st = su.stage
-    bhf = st.blank_holder_force_N(su.motion.duration_s)
+    parts = solver.state.parts
+    bhf = su.control.blank_holder_force_N(su.motion.duration_s)
     assert bhf == pytest.approx(1200.0, rel=1e-3)
     # the stack carries the blank-holder force from platen to platen through the plies
-    assert -np.sum(st.upper.force_along) == pytest.approx(bhf, rel=0.02)
-    assert np.sum(st.lower.force_along) == pytest.approx(bhf, rel=0.02)
-    between = sum(float(np.sum(p.normal_force)) for p in st.ply_pairs)
+    assert -np.sum(parts["upper"].force_along) == pytest.approx(bhf, rel=0.02)
+    assert np.sum(parts["lower"].force_along) == pytest.approx(bhf, rel=0.02)
+    between = sum(float(np.sum(parts[f"plyply{k}"].normal_force))
+                  for k in range(len(su.stage.ply_pairs)))
     assert between == pytest.approx(bhf, rel=0.05)
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.1
 
@@ -55,10 +54,9 @@ def _clamp(compaction: bool, yarn_modulus_factor: float | None = None):
     n0, n1 = su.ply_node_ranges[0]
     ply1 = np.zeros(m.node_count, dtype=bool)
     ply1[n0:n1] = True
-    solver = ExplicitSolver(m, HeldNodes.of(m, [], su.motion.clamp_s + 8e-3),
-                            output_every=500, stages=[su.stage])
+    solver = su.solver(su.motion.clamp_s + 8e-3, output_every=500)
     solver.run(progress=False)
-    return su, solver, -su.stage.upper.force_along[ply1 & (r > 0.065)]
+    return su, solver, -solver.state.parts["upper"].force_along[ply1 & (r > 0.065)]
 
 
 @pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])
@@ -68,13 +66,13 @@ def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor):
     the plain scheme and with the yarn stiffness scaling (the default)."""
     su, solver, flange = _clamp(True, yarn_modulus_factor)
     law = su.fabric.compaction
-    st = su.stage
-    bhf = st.blank_holder_force_N(solver.state.time_s)
-    pressed_area = float(np.sum(st.upper.node_area_m2[st.upper.normal_force > 0.0]))
+    upper = solver.state.parts["upper"]
+    bhf = su.control.blank_holder_force_N(solver.state.time_s)
+    pressed_area = float(np.sum(su.stage.upper.node_area_m2[upper.normal_force > 0.0]))
     expected = -(law.free_thickness_m - law.thickness_m(bhf / pressed_area))
-    assert st.platen_z_m == pytest.approx(expected, rel=0.03)
+    assert upper.offset_m == pytest.approx(expected, rel=0.03)
     # the platen still rings a little (its damping ratio is about 0.04)
-    assert -np.sum(st.upper.force_along) == pytest.approx(bhf, rel=0.05)
+    assert -np.sum(upper.force_along) == pytest.approx(bhf, rel=0.05)
     # the whole flange is pressed
     assert np.mean(flange > 0.0) > 0.95
     # the platen drops onto the stack within a period of its ringing: the balance error
@@ -101,12 +99,12 @@ def test_two_ply_forming_identical_with_one_and_two_threads(yarn_modulus_factor)
     for threads in (1, 2):
         numba.set_num_threads(threads)
         su = hs.build(cfg, load_material("fcim359"))
-        solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
-                                output_every=10**9, stages=[su.stage])
+        solver = su.solver(output_every=10**9)
         for _ in range(3000):
             solver.step()
         results.append((solver.state.node_x.copy(),
-                        [p.normal_force.copy() for p in su.stage.ply_pairs]))
+                        [solver.state.parts[f"plyply{k}"].normal_force.copy()
+                         for k in range(len(su.stage.ply_pairs))]))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     (x1, fn1), (x2, fn2) = results
     assert all(np.count_nonzero(f) > 50 for f in fn1), "the plies press on each other"
@@ -120,8 +118,7 @@ def _coarse_form(fabric, stroke_mm=30.0):
         "process": {"punch_stroke_mm": stroke_mm, "frames_mm": [stroke_mm],
                     "punch_time_ms": 30.0}})
     su = hs.build(cfg, fabric)
-    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
-                            output_every=1000, stages=[su.stage])
+    solver = su.solver(output_every=1000)
     solver.run(progress=False)
     solver.evaluate_fields()
     centres = su.model.node_X[su.model.elem_nodes].mean(axis=1)[:, :2]
@@ -173,12 +170,11 @@ def _two_ply_shear(yarn_modulus_factor, stroke_mm=20.0):
                     "punch_time_ms": 60.0},
         "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
     su = hs.build(cfg, load_material("fcim359"))
-    solver = ExplicitSolver(su.model, HeldNodes.of(su.model, [], su.motion.duration_s),
-                            output_every=500, stages=[su.stage])
+    solver = su.solver(output_every=500)
     stats = solver.run(progress=False)
     solver.evaluate_fields()
-    return (np.degrees(solver.fields.shear_rad), su.stage.punch_force_N(), solver.dt, stats,
-            su.model.reference_time_step_s)
+    return (np.degrees(solver.fields.shear_rad), su.stage.punch_force_N(solver.state),
+            solver.dt, stats, su.model.reference_time_step_s)
 
 
 def test_yarn_stiffness_scaling_keeps_the_forming_answer():

@@ -75,8 +75,8 @@ def test_sigint_writes_a_checkpoint_and_resume_equals_an_uninterrupted_run(
 
     # a sweep resumes such a variant only for the very same configuration
     from drapesim.config import load_form_config, with_overrides
+    from drapesim.forming.inputs import can_resume
     from drapesim.materials import load_material
-    from drapesim.scenarios.hemisphere import can_resume
 
     config, _ = load_form_config(cfg)
     fabric = load_material("fcim359")

@@ -48,7 +48,7 @@ def punch_surface(config: FormConfig):
         return SphereCap(centre=np.array([0.0, 0.0, 0.0]), radius_m=radius,
                          pole=np.array([0.0, 0.0, -1.0]))
     from drapesim.contact.shapes import Pose, Tool
-    from drapesim.scenarios.hemisphere import punch_shape_of
+    from drapesim.forming.tools import punch_shape_of
 
     shape, xy, _ = punch_shape_of(config)
     low = -config.process.punch_stroke_mm * 1e-3
@@ -137,7 +137,7 @@ def run(config: FormConfig, fabric: Fabric, out: Path, *, pre_shear_deg: float =
     if isinstance(surface, SphereCap):
         radius_mm = 1e3 * surface.radius_m
     else:
-        from drapesim.scenarios.hemisphere import punch_radius_m
+        from drapesim.forming.tools import punch_radius_m
 
         radius_mm = 1e3 * punch_radius_m(surface.tool.shape, surface.axis_xy)
     plies = []

@@ -146,6 +146,17 @@ class FrameControl:
         dh_dd = -1.0 / (2.0 * self.frame_length_m * math.sin(h))
         return math.sqrt(2.0) * dh_dd * (-math.sin(h) * _UU + math.cos(h) * _VV)
 
+    def describe(self) -> dict:
+        """The Control as plain numbers (what a checkpoint keeps)."""
+        return {"kind": "picture_frame", "frame_length_m": self.frame_length_m,
+                "max_displacement_m": self.max_displacement_m,
+                "ramp": {"rate_per_s": self.ramp.rate_per_s,
+                         "start_level": self.ramp.start_level,
+                         "stop_level": self.ramp.stop_level},
+                "unload_fraction": self.unload_fraction,
+                "leg_duration_s": self.leg_duration_s,
+                "clamped_nodes": len(self.prescribed_nodes)}
+
     def crosshead_force_N(self, d_m: float, node_force: np.ndarray) -> float:
         """F = Σ_clamped f_int·∂x/∂d [N]."""
         dx_dd = (self.prescribed_reference - self.centre) @ self.affine_rate(d_m).T
@@ -373,6 +384,7 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
     import numba
 
     from drapesim.checkpoint import CHECKPOINT_NAME, require
+    from drapesim.control import check_same_control
     from drapesim.io.results import save_figure, write_json, write_text
     from drapesim.io.vtk import membrane_fields, write_vtu
     from drapesim.post.plots import plot_energies, plot_picture_frame
@@ -415,6 +427,7 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
                              f"{RUN_INPUTS[0]} ({meta.get('elements')} elements, "
                              f"{meta.get('n_steps')} steps; rebuilt: "
                              f"{su.model.element_count}, {n_steps})", path=path)
+        check_same_control(su.control, meta.get("control"), path)
         require(arrays, [f"state.{n}" for n in solver.STATE_ARRAYS]
                 + ["stats.energies", "records"], "solver", path)
         solver.restore(arrays, meta["solver"])
