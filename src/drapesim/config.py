@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import difflib
-from typing import Annotated, Literal
+import math
+from typing import Annotated, Literal, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -159,7 +160,12 @@ class ProcessSection(_Strict):
 
 
 class BlankSection(_Strict):
-    size_mm: float = Field(default=300.0, gt=0.0, le=5000.0)
+    size_mm: float = Field(default=300.0, gt=0.0, le=5000.0, description="side of the "
+                           "square blank, centred on the press axis (unless outline_mm)")
+    outline_mm: list[list[float]] | None = Field(
+        default=None, description="the blank's outline as a polygon of any shape: its "
+        "corners [[x, y], ...] in order (closed implicitly), the press axis at 0, 0; the "
+        "mesh keeps the elements whose centre lies inside. Unset: the square of size_mm")
     plies: int = Field(default=2, ge=1, le=8)
     orientation_deg: list[float] | float = Field(
         default=0.0, description="G1 angle from x per ply (one value: all plies)")
@@ -168,12 +174,120 @@ class BlankSection(_Strict):
         default=2, ge=1, le=2, description="yarn family visible on the concave (punch) "
         "side; the other family shows on the convex side (spec §5.2)")
 
+    @field_validator("outline_mm")
+    @classmethod
+    def _simple_polygon(cls, outline):
+        if outline is None:
+            return outline
+        if len(outline) < 3 or any(len(p) != 2 for p in outline):
+            raise ValueError("outline_mm needs three or more corners, each [x, y]")
+        if any(not math.isfinite(v) or abs(v) > 5000.0 for p in outline for v in p):
+            raise ValueError("outline_mm: corners within ±5000 mm of the press axis")
+        crossing = polygon_self_crossing(outline)
+        if crossing is not None:
+            i, j = crossing
+            raise ValueError(f"outline_mm crosses itself (edges {i + 1} and {j + 1}): give "
+                             "the corners in order around the blank")
+        if abs(polygon_area_mm2(outline)) < 1.0:
+            raise ValueError("outline_mm encloses no area")
+        return outline
+
+    def outline(self) -> list[tuple[float, float]]:
+        """The blank's corners [mm] counter-clockwise: outline_mm, else the square."""
+        if self.outline_mm is None:
+            a = 0.5 * self.size_mm
+            return [(-a, -a), (a, -a), (a, a), (-a, a)]
+        pts = [(float(x), float(y)) for x, y in self.outline_mm]
+        return pts if polygon_area_mm2(pts) > 0 else pts[::-1]
+
     def orientations(self) -> list[float]:
         if isinstance(self.orientation_deg, list):
             if len(self.orientation_deg) != self.plies:
                 raise ValueError("orientation_deg needs one value per ply")
             return list(self.orientation_deg)
         return [float(self.orientation_deg)] * self.plies
+
+
+def polygon_area_mm2(points) -> float:
+    """Signed area of a polygon (shoelace; > 0 counter-clockwise)."""
+    n = len(points)
+    return 0.5 * sum(points[i][0] * points[(i + 1) % n][1]
+                     - points[(i + 1) % n][0] * points[i][1] for i in range(n))
+
+
+def polygon_self_crossing(points) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges of a polygon that cross or touch, else
+    None (edge i runs from corner i to corner i + 1)."""
+    n = len(points)
+
+    def orient(a, b, c):
+        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return (v > 0) - (v < 0)
+
+    def on_segment(a, b, c):  # c on segment ab, given collinear
+        return (min(a[0], b[0]) <= c[0] <= max(a[0], b[0])
+                and min(a[1], b[1]) <= c[1] <= max(a[1], b[1]))
+
+    for i in range(n):
+        a, b = points[i], points[(i + 1) % n]
+        for j in range(i + 1, n):
+            if j == i or (j + 1) % n == i or (i + 1) % n == j:
+                continue  # adjacent edges share a corner
+            c, d = points[j], points[(j + 1) % n]
+            o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+            if (o1 != o2 and o3 != o4) or (o1 == 0 and on_segment(a, b, c)) or (
+                    o2 == 0 and on_segment(a, b, d)) or (o3 == 0 and on_segment(c, d, a)) or (
+                    o4 == 0 and on_segment(c, d, b)):
+                return i, j
+    return None
+
+
+def distance_to_outline_mm(points, x: float, y: float) -> float:
+    """Distance [mm] from (x, y) to the nearest edge of a polygon."""
+    n = len(points)
+    best = math.inf
+    for i in range(n):
+        (ax, ay), (bx, by) = points[i], points[(i + 1) % n]
+        ex, ey = bx - ax, by - ay
+        t = max(0.0, min(1.0, ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)))
+        best = min(best, math.hypot(ax + t * ex - x, ay + t * ey - y))
+    return best
+
+
+def point_in_polygon(points, x: float, y: float) -> bool:
+    """Whether (x, y) lies inside a polygon (even–odd rule)."""
+    inside = False
+    n = len(points)
+    for i in range(n):
+        (ax, ay), (bx, by) = points[i], points[(i + 1) % n]
+        if (ay > y) != (by > y) and x < ax + (y - ay) * (bx - ax) / (by - ay):
+            inside = not inside
+    return inside
+
+
+class PlyEntry(_Strict):
+    """One ply of ``[[plies]]``, from the top (ply 1, on the punch side) down: its
+    orientation, stitch angle and material; a key left out takes [blank]'s (or
+    [material]'s) value."""
+
+    orientation_deg: float | None = Field(
+        default=None, ge=-360.0, le=360.0, description="G1 angle from x [deg]")
+    stitch_angle_deg: float | None = Field(
+        default=None, gt=0.0, lt=90.0, description="angle of the stitch from G1 [deg] "
+        "(it bisects G1 and G2)")
+    material: str | None = Field(
+        default=None, description="a shipped material's name or a material file "
+        "(relative to the configuration file's folder); the plies' materials must share "
+        "the thickness and the compaction law (the contacts take one)")
+
+
+class Ply(NamedTuple):
+    """A ply of the layup as the run takes it (FormConfig.layup)."""
+
+    orientation_deg: float
+    stitch_angle_deg: float
+    material: str | None
+    """None: the run's [material]."""
 
 
 class MaterialSection(_Strict):
@@ -294,6 +408,19 @@ class FormConfig(_Strict):
     tool: list[ToolEntry] = Field(default_factory=list, description="tools given by "
                                   "shape ([[tool]]), each replacing the one of its role "
                                   "of [tools]")
+    plies: list[PlyEntry] = Field(default_factory=list, max_length=8, description="the "
+                                  "layup ply by ply from the top ([[plies]]): orientation, "
+                                  "stitch angle, material; it sets blank.plies")
+
+    def layup(self) -> list[Ply]:
+        """Each ply's orientation, stitch angle and material (None: [material]), from
+        the top: [[plies]] where given, else [blank]'s values."""
+        b = self.blank
+        if not self.plies:
+            return [Ply(o, b.stitch_angle_deg, None) for o in b.orientations()]
+        return [Ply(b.orientations()[0] if p.orientation_deg is None else p.orientation_deg,
+                    b.stitch_angle_deg if p.stitch_angle_deg is None else p.stitch_angle_deg,
+                    p.material) for p in self.plies]
 
     @model_validator(mode="after")
     def _geometry(self):
@@ -308,11 +435,31 @@ class FormConfig(_Strict):
         if "punch" not in roles and t.punch_diameter_mm >= t.hole_diameter_mm:
             raise ValueError(f"the punch ({t.punch_diameter_mm:g} mm) must fit through the "
                              f"hole ({t.hole_diameter_mm:g} mm)")
-        if t.hole_diameter_mm >= self.blank.size_mm:
+        if self.blank.outline_mm is None and t.hole_diameter_mm >= self.blank.size_mm:
             raise ValueError("the blank must be larger than the blank-holder hole")
+        if self.blank.outline_mm is not None:
+            # the die's hole where it is a holed platen (the punch passes through it)
+            die = next((e for e in self.tool if e.role == "die"), None)
+            hole = (die.hole_diameter_mm if die is not None and die.shape == "holed_platen"
+                    else t.hole_diameter_mm)
+            outline = self.blank.outline()
+            margin = distance_to_outline_mm(outline, 0.0, 0.0)
+            if not point_in_polygon(outline, 0.0, 0.0) or margin <= 0.5 * hole:
+                raise ValueError("blank.outline_mm must cover the blank-holder hole (the "
+                                 f"{hole:g} mm circle round the press axis at 0, 0)")
         if self.mesh.element_size_mm > 0.25 * t.hole_diameter_mm:
             raise ValueError("mesh.element_size_mm is too coarse for the hole "
                              f"(at most {0.25 * t.hole_diameter_mm:g} mm)")
+        if self.plies:
+            if "plies" in self.blank.model_fields_set and \
+                    self.blank.plies != len(self.plies):
+                raise ValueError(f"blank.plies = {self.blank.plies} but [[plies]] lists "
+                                 f"{len(self.plies)}: give one of them")
+            if isinstance(self.blank.orientation_deg, list):
+                raise ValueError("give the orientations either in blank.orientation_deg or "
+                                 "in [[plies]], not both")
+            # [[plies]] sets the count (the blank's other keys read it)
+            self.blank = self.blank.model_copy(update={"plies": len(self.plies)})
         if isinstance(self.blank.orientation_deg, list) and \
                 len(self.blank.orientation_deg) != self.blank.plies:
             raise ValueError("blank.orientation_deg needs one value per ply")
@@ -323,8 +470,8 @@ def load_form_config(path=None):
     """The forming configuration: built-in defaults (the reference case) or a TOML file.
 
     Returns (config, folder relative to which a [material] file is resolved). The
-    surface files of [[tool]] come back as absolute paths, resolved against the file's
-    folder.
+    surface files of [[tool]] and the material files of [[plies]] come back as absolute
+    paths, resolved against the file's folder.
     """
     from pathlib import Path
 
@@ -338,7 +485,17 @@ def load_form_config(path=None):
         tools = [entry.model_copy(update={"file": str((path.parent / entry.file).resolve())})
                  if entry.file is not None else entry for entry in config.tool]
         config = config.model_copy(update={"tool": tools})
+    if any(is_material_file(p.material) for p in config.plies):
+        plies = [p.model_copy(update={"material": str((path.parent / p.material).resolve())})
+                 if is_material_file(p.material) else p for p in config.plies]
+        config = config.model_copy(update={"plies": plies})
     return config, path.parent
+
+
+def is_material_file(material: str | None) -> bool:
+    """Whether a material entry names a file (a .toml, or a path), not a shipped name."""
+    return material is not None and (material.endswith(".toml") or "/" in material
+                                     or "\\" in material)
 
 
 def with_overrides(config: FormConfig, **dotted) -> FormConfig:

@@ -93,3 +93,39 @@ def square_ply_mesh(size_m: float, element_size_m: float, orientation_deg: float
         X[:, 2] = z_m
         mesh = PlyMesh(X, mesh.elem_nodes, mesh.elem_G, mesh.elem_yarn_present)
     return mesh
+
+
+def outline_cells(outline_m, element_size_m: float):
+    """The grid of a polygonal blank: cell edges over its bounding box, elements of
+    about ``element_size_m`` (the counts rounded so that they tile the box exactly),
+    and which cells [nx, ny] have their centre inside the polygon (``outline_m`` [k, 2],
+    m, in order)."""
+    from matplotlib.path import Path
+
+    if not element_size_m > 0:
+        raise InputError("element size must be positive")
+    pts = np.asarray(outline_m, dtype=float)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    n = np.maximum(1, np.round((hi - lo) / element_size_m).astype(int))
+    x_edges = np.linspace(lo[0], hi[0], n[0] + 1)
+    y_edges = np.linspace(lo[1], hi[1], n[1] + 1)
+    cx, cy = np.meshgrid(0.5 * (x_edges[:-1] + x_edges[1:]), 0.5 * (y_edges[:-1] + y_edges[1:]),
+                         indexing="ij")
+    keep = Path(pts).contains_points(np.column_stack([cx.ravel(), cy.ravel()]))
+    return x_edges, y_edges, keep.reshape(cx.shape)
+
+
+def outline_ply_mesh(outline_m, element_size_m: float, orientation_deg: float = 0.0,
+                     stitch_angle_deg: float = 45.0, z_m: float = 0.0) -> PlyMesh:
+    """A ply of any polygonal outline at height z: the structured grid over its bounding
+    box (outline_cells) without the cells whose centre lies outside (a staircase edge,
+    one element fine)."""
+    x_edges, y_edges, keep = outline_cells(outline_m, element_size_m)
+    if not keep.any():
+        raise InputError("the blank's outline holds no element centre at this element size")
+    g1, g2 = yarn_directions(orientation_deg, stitch_angle_deg)
+    mesh = grid_mesh(x_edges, y_edges, g1, g2, keep=keep)
+    X = mesh.node_X.copy()
+    X[:, 2] = z_m
+    return PlyMesh(X, mesh.elem_nodes, mesh.elem_G, mesh.elem_yarn_present)
+

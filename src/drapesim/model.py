@@ -157,6 +157,8 @@ class Model:
     """f: the yarns' tensile stiffness E·t is taken f times (yarn stiffness scaling, a
     longer stable step by 1/√f); their compressive stiffness κ·E·t and the hourglass
     stiffness stay those of the material (docs/decisions.md)."""
+    ply_fabrics: tuple = ()
+    """The material of each ply (empty: ``fabric`` for all)."""
 
     def __post_init__(self):
         # immutable to the last element: the time loop, the stages and the output only
@@ -179,9 +181,30 @@ class Model:
     def added_mass_percent(self) -> float:
         return 100.0 * self.added_mass_kg / self.physical_mass_kg
 
-    def law_args(self):
-        """Scalars and arrays of the material that the membrane kernel takes."""
-        f = self.fabric
+    def fabric_of_ply(self, ply: int) -> Fabric:
+        return self.ply_fabrics[ply] if self.ply_fabrics else self.fabric
+
+    def law_slices(self) -> list[tuple[int, int, tuple]]:
+        """(first element, end, law_args) of each run of consecutive elements whose plies
+        share a material: one slice over all elements where every ply has the same."""
+        if not self.ply_fabrics or all(f is self.fabric for f in self.ply_fabrics):
+            return [(0, self.element_count, self.law_args())]
+        ends = np.flatnonzero(np.diff(self.elem_ply)) + 1
+        starts = [0, *ends.tolist()]
+        stops = [*ends.tolist(), self.element_count]
+        slices = []
+        for e0, e1 in zip(starts, stops, strict=True):
+            fabric = self.fabric_of_ply(int(self.elem_ply[e0]))
+            if slices and self.fabric_of_ply(int(self.elem_ply[slices[-1][0]])) is fabric:
+                slices[-1] = (slices[-1][0], e1, slices[-1][2])
+            else:
+                slices.append((e0, e1, self.law_args(fabric)))
+        return slices
+
+    def law_args(self, fabric: Fabric | None = None):
+        """Scalars and arrays of the material (``fabric``, else the model's) that the
+        membrane kernel takes."""
+        f = self.fabric if fabric is None else fabric
         scale = self.yarn_modulus_factor
         # the compressive stiffness κ·E·t is the material's whatever the scaling
         return (scale * f.tension_stiffness_N_per_m, f.compression_ratio / scale,
@@ -218,6 +241,7 @@ def check_yarn_modulus_factor(fabric: Fabric, factor: float, field: str) -> None
 
 
 def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
+                ply_fabrics: list[Fabric] | None = None,
                 prescribed_nodes: np.ndarray | None = None,
                 hourglass_coefficient: float = DEFAULT_HOURGLASS_COEFFICIENT,
                 safety: float = DEFAULT_SAFETY,
@@ -231,6 +255,8 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     ----------
     meshes
         One mesh per ply (their nodes are not shared).
+    ply_fabrics
+        The material of each ply (None: ``fabric`` for all).
     prescribed_nodes
         Global node indices whose motion the scenario prescribes.
     target_time_step_s
@@ -259,16 +285,20 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     elem_ply = np.concatenate([np.full(m.element_count, k, dtype=np.int64)
                                for k, m in enumerate(meshes)])
     geom = element_geometry(node_X, elem_nodes, elem_G)
-    check_yarn_modulus_factor(fabric, yarn_modulus_factor, "numerics.yarn_modulus_factor")
+    fabrics = list(ply_fabrics) if ply_fabrics is not None else [fabric] * len(meshes)
+    if len(fabrics) != len(meshes):
+        raise ValueError(f"{len(fabrics)} ply materials for {len(meshes)} plies")
+    for f in {id(f): f for f in fabrics}.values():
+        check_yarn_modulus_factor(f, yarn_modulus_factor, "numerics.yarn_modulus_factor")
+    # per element, from its ply's material (the same numbers everywhere for one)
+    tension = np.array([f.tension_stiffness_N_per_m for f in fabrics])[elem_ply]
     # the hourglass stiffness is the material's: scaling E·t must not soften it
-    hg_k = (hourglass_coefficient * fabric.tension_stiffness_N_per_m * geom.elem_area0
-            * geom.elem_grad_sq)
-    kt = yarn_modulus_factor * fabric.tension_stiffness_N_per_m
-    rho = fabric.areal_density_kg_per_m2
+    hg_k = hourglass_coefficient * tension * geom.elem_area0 * geom.elem_grad_sq
+    kt = yarn_modulus_factor * tension
+    rho = np.array([f.areal_density_kg_per_m2 for f in fabrics])[elem_ply]
     # damping of the highest mode by b1 shortens its stability limit by √(1+b1²) − b1
     damping_factor = np.sqrt(1.0 + bulk_viscosity**2) - bulk_viscosity
-    crit = damping_factor * element_critical_steps(geom, yarn_w, hg_k, kt,
-                                                   np.full(len(elem_nodes), rho))
+    crit = damping_factor * element_critical_steps(geom, yarn_w, hg_k, kt, rho)
     scale = np.ones(len(elem_nodes))
     if target_time_step_s is not None:
         if not target_time_step_s > 0:
@@ -296,8 +326,7 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     if yarn_modulus_factor != 1.0:
         # the same model (masses included) with the material's E·t
         crit_true = damping_factor * np.sqrt(scale) * element_critical_steps(
-            geom, yarn_w, hg_k, fabric.tension_stiffness_N_per_m,
-            np.full(len(elem_nodes), rho))
+            geom, yarn_w, hg_k, tension, rho)
         reference_step = float(safety * crit_true.min())
         if target_time_step_s is not None:
             reference_step = min(reference_step, target_time_step_s)
@@ -315,4 +344,5 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         physical_mass_kg=physical, added_mass_kg=float(np.sum(elem_mass)) - physical,
         ply_count=len(meshes), yarn_modulus_factor=float(yarn_modulus_factor),
         reference_time_step_s=reference_step,
+        ply_fabrics=tuple(fabrics) if ply_fabrics is not None else (),
     )

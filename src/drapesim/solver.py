@@ -306,7 +306,9 @@ class ExplicitSolver:
         self._quality = np.zeros(model.element_count)
         self._affine = np.eye(3)
         self._initial_J = 0.0
-        self._law = model.law_args()
+        self._laws = model.law_slices()
+        """(first element, end, law_args) per run of plies of one material."""
+        self._element_rows()
         self._nodes = np.ascontiguousarray(control.prescribed_nodes, dtype=np.int64)
         self._ref = np.ascontiguousarray(control.prescribed_reference, dtype=np.float64)
         self._centre = np.ascontiguousarray(control.centre, dtype=np.float64)
@@ -317,13 +319,37 @@ class ExplicitSolver:
 
     # -- stages -------------------------------------------------------------------------
     def internal_forces(self) -> None:
-        m, s = self.model, self.state
-        membrane_corner_forces(s.node_x, s.node_v, m.elem_nodes, m.elem_area0, m.elem_dNdG,
-                               m.elem_hg_vector, m.elem_hg_stiffness, m.elem_viscosity,
-                               m.elem_yarn_weight, m.elem_shear_weight, s.elem_gamma_max,
-                               s.elem_dissipation, s.elem_viscous_work, s.elem_flag,
-                               self.dt, m.hourglass_out_of_plane, *self._law,
-                               s.corner_force)
+        s, m = self.state, self.model
+        for rows, law, corner_force in self._membrane_calls:
+            membrane_corner_forces(s.node_x, s.node_v, *rows, self.dt,
+                                   m.hourglass_out_of_plane, *law, corner_force)
+
+    def _element_rows(self) -> None:
+        """Per run of plies of one material, the rows of the element arrays that the
+        membrane and field kernels take, with that material's law_args: the whole arrays
+        where every ply has the same material (one call), else views of each run's rows.
+        The State's and the fields' arrays are never replaced (a restore copies into
+        them), so the views stay theirs."""
+        m, s, f = self.model, self.state, self.fields
+        full = len(self._laws) == 1
+        self._membrane_calls, self._field_calls = [], []
+        for e0, e1, law in self._laws:
+            cut = slice(None) if full else slice(e0, e1)
+
+            def rows(*arrays, cut=cut):
+                return tuple(a if full else a[cut] for a in arrays)
+
+            self._membrane_calls.append((rows(
+                m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
+                m.elem_hg_stiffness, m.elem_viscosity, m.elem_yarn_weight,
+                m.elem_shear_weight, s.elem_gamma_max, s.elem_dissipation,
+                s.elem_viscous_work, s.elem_flag), law, rows(s.corner_force)[0]))
+            self._field_calls.append((rows(
+                m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
+                m.elem_hg_stiffness, m.elem_yarn_weight, m.elem_shear_weight,
+                s.elem_gamma_max), law, rows(
+                f.shear_rad, f.strain, f.damage, f.directions, f.stored_J, f.hourglass_J,
+                f.tension_J)))
 
     def advance(self) -> None:
         m, s, dt = self.model, self.state, self.dt
@@ -359,12 +385,10 @@ class ExplicitSolver:
 
     def evaluate_fields(self) -> None:
         """Element fields at the current positions (stored energy, hourglass, shear...)."""
-        m, s, f = self.model, self.state, self.fields
-        element_fields(s.node_x, m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
-                       m.elem_hg_stiffness, m.elem_yarn_weight, m.elem_shear_weight,
-                       s.elem_gamma_max, m.hourglass_out_of_plane, *self._law,
-                       f.shear_rad, f.strain, f.damage, f.directions, f.stored_J,
-                       f.hourglass_J, f.tension_J)
+        s = self.state
+        for rows, law, outputs in self._field_calls:
+            element_fields(s.node_x, *rows, self.model.hourglass_out_of_plane, *law,
+                           *outputs)
 
     def output_step(self) -> EnergySample:
         """One step that also samples fields and energies at its start time t_n."""

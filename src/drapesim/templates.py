@@ -38,6 +38,19 @@ _TOOL_EXAMPLE = """\
 # edge_radius_mm = 5.0
 """
 
+_PLIES_EXAMPLE = """\
+# The layup ply by ply from the top (ply 1 touches the punch); it sets blank.plies, and a
+# key left out takes [blank]'s (or [material]'s) value. The plies' materials must share
+# the thickness and the compaction law.
+# [[plies]]
+# orientation_deg = 0.0
+# stitch_angle_deg = 45.0
+# material = "fcim359"           # a shipped name or a material file (relative to this file)
+#
+# [[plies]]
+# orientation_deg = 90.0
+"""
+
 
 def _comment(text: str, width: int = 88) -> str:
     return "".join(f"# {line}\n" if line else "#\n"
@@ -78,4 +91,5 @@ def render_template(kind: str = "hemisphere") -> str:
             else:
                 out.append(f"{name} = {_toml(value)}\n")
     out.append("\n" + _TOOL_EXAMPLE)
+    out.append("\n" + _PLIES_EXAMPLE)
     return "".join(out)

@@ -180,6 +180,15 @@ CASES = {
     "config: orientation per ply": (_add_config("[blank]\nplies = 2\norientation_deg = "
                                                 "[0.0, 45.0, 90.0]\n"),
                                     ["c.toml", "one value per ply"]),
+    "config: blank outline crossing itself": (
+        _add_config("[blank]\noutline_mm = [[-150.0, -150.0], [150.0, 150.0], "
+                    "[150.0, -150.0], [-150.0, 150.0]]\n"),
+        ["c.toml", "blank.outline_mm", "crosses itself"]),
+    "config: ply material missing": (
+        _add_config('[[plies]]\n[[plies]]\nmaterial = "nope.toml"\n'), ["nope.toml", "not found"]),
+    "config: plies against blank.plies": (
+        _add_config("[blank]\nplies = 3\n[[plies]]\n[[plies]]\n"),
+        ["c.toml", "[[plies]] lists 2"]),
     "config: zero plies": (_add_config("[blank]\nplies = 0\n"),
                            ["c.toml", "blank.plies", "greater than or equal to 1"]),
     "config: fillet larger than the hole": (_add_config("[tools]\nhole_edge_radius_mm = "

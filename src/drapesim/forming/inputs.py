@@ -24,22 +24,39 @@ def run_tool_files(config: FormConfig) -> list[tuple[str, str]]:
             for e in config.tool if e.file is not None]
 
 
+def ply_material_files(config: FormConfig, fabric: Fabric) -> list[tuple[int, str, str]]:
+    """(ply index, name in the run folder, text) of the material of each ply that
+    [[plies]] gives one: the run keeps it as material_ply<k>.toml (k from 1, the top)."""
+    from drapesim.forming.setup import ply_fabrics
+    from drapesim.materials import fabric_to_toml
+
+    fabrics = ply_fabrics(config, fabric)
+    return [(k, f"material_ply{k + 1}.toml", fabric_to_toml(fabrics[k]))
+            for k, ply in enumerate(config.layup()) if ply.material is not None]
+
+
 def render_run_inputs(config: FormConfig, fabric: Fabric) -> tuple[str, str]:
     """Texts of config.toml (the resolved configuration: what reruns the case, its tool
-    files named by their copies in the run folder) and material.toml (the material as
-    used), in the order of RUN_INPUTS."""
+    files and ply materials named by their copies in the run folder) and material.toml
+    (the material as used), in the order of RUN_INPUTS."""
     import tomli_w
 
     from drapesim.materials import fabric_to_toml
 
     data = resolved_config(config, fabric).model_dump(exclude_none=True)
+    # (the files of runs without [[tool]] or [[plies]] stay as they were)
     if not config.tool:
-        data.pop("tool")  # (the files of runs without [[tool]] stay as they were)
+        data.pop("tool")
     else:
         copies = iter(run_tool_files(config))
         for entry in data["tool"]:
             if "file" in entry:
                 entry["file"] = next(copies)[0]
+    if not config.plies:
+        data.pop("plies")
+    else:
+        for k, name, _ in ply_material_files(config, fabric):
+            data["plies"][k]["material"] = name
     return ("# resolved configuration of this run (drapesim form)\n" + tomli_w.dumps(data),
             fabric_to_toml(fabric))
 
@@ -85,6 +102,8 @@ def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
 
     for name, source in run_tool_files(config):
         shutil.copyfile(source, out / name)
+    for _, name, text in ply_material_files(config, fabric):
+        write_text(out / name, text)
     for name, text in zip(RUN_INPUTS, render_run_inputs(config, fabric), strict=True):
         write_text(out / name, text)
 
@@ -106,7 +125,7 @@ def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
     (its checkpoint and inputs intact)."""
     from pathlib import Path
 
-    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint, text_digest
+    from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint
 
     out = Path(out)
     if (out / "summary.json").exists() or not (out / CHECKPOINT_NAME).is_file():
@@ -116,20 +135,35 @@ def can_resume(config: FormConfig, fabric: Fabric, out) -> bool:
         on_disk = inputs_digest(out)
     except (InputError, OSError):
         return False
-    return on_disk == meta.get("inputs_sha256") == text_digest(
-        *render_run_inputs(config, fabric),
-        *(_file_sha256(source) for _, source in run_tool_files(config)))
+    return on_disk == meta.get("inputs_sha256") == expected_inputs_digest(config, fabric)
+
+
+def expected_inputs_digest(config: FormConfig, fabric: Fabric) -> str:
+    """The digest (inputs_digest) that the run folder of this config and material has."""
+    from drapesim.checkpoint import text_digest
+
+    return text_digest(*render_run_inputs(config, fabric),
+                       *(text for _, _, text in ply_material_files(config, fabric)),
+                       *(_file_sha256(source) for _, source in run_tool_files(config)))
 
 
 def inputs_digest(out) -> str:
-    """Digest of the run's config.toml, material.toml and the tool files the config
-    names (their SHA-256)."""
+    """Digest of the run's config.toml, material.toml, the ply materials and the tool
+    files the config names (their SHA-256)."""
     import tomllib
 
     from drapesim.checkpoint import text_digest
 
     texts = [(out / n).read_text(encoding="utf-8") for n in RUN_INPUTS]
-    files = [out / e["file"] for e in tomllib.loads(texts[0]).get("tool", []) if "file" in e]
+    raw = tomllib.loads(texts[0])
+    for entry in raw.get("plies", []):
+        if "material" in entry:
+            path = out / entry["material"]
+            if not path.is_file():
+                raise InputError("a ply material of the run is missing (needed to resume)",
+                                 path=path)
+            texts.append(path.read_text(encoding="utf-8"))
+    files = [out / e["file"] for e in raw.get("tool", []) if "file" in e]
     return text_digest(*texts, *(_file_sha256(f) for f in files))
 
 

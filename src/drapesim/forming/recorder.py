@@ -53,29 +53,49 @@ def region_shear(ply_shear_deg: np.ndarray, reference_centres_m: np.ndarray,
     ply_shear_deg [E]; reference_centres_m [E, 3] the elements' reference centres.
     ``shear_deg_at_pole``: mean over the elements within POLE_RADIUS_MM of the axis
     (in the reference); ``shear_deg_at_corners``: mean, min and max over the elements
-    in the CORNER_SIZE_MM squares at the four blank corners.
+    in the CORNER_SIZE_MM squares at the four blank corners (a polygonal outline: at
+    its convex corners).
     """
     h_mm = setup.config.mesh.element_size_mm
     xy_mm = reference_centres_m[:, :2] * 1e3
     r = np.hypot(xy_mm[:, 0], xy_mm[:, 1])
     pole = r <= max(POLE_RADIUS_MM, 0.75 * h_mm)
-    reach = 0.5 * setup.config.blank.size_mm - max(CORNER_SIZE_MM, h_mm)
-    corner = np.all(np.abs(xy_mm) >= reach, axis=1)
+    side = max(CORNER_SIZE_MM, h_mm)
+    blank = setup.config.blank
+    if blank.outline_mm is None:
+        reach = 0.5 * blank.size_mm - side
+        corner = np.all(np.abs(xy_mm) >= reach, axis=1)
+    else:  # the squares of that side at the outline's convex corners
+        corner = np.zeros(len(xy_mm), dtype=bool)
+        for vertex in convex_corners_mm(blank.outline()):
+            corner |= np.max(np.abs(xy_mm - vertex), axis=1) <= side
     c = ply_shear_deg[corner]
+    corners = ({"mean": float(np.mean(c)), "min": float(np.min(c)), "max": float(np.max(c))}
+               if c.size else {"mean": None, "min": None, "max": None})
     return {"shear_deg_at_pole": float(np.mean(ply_shear_deg[pole])),
-            "shear_deg_at_corners": {"mean": float(np.mean(c)), "min": float(np.min(c)),
-                                     "max": float(np.max(c))}}
+            "shear_deg_at_corners": corners}
+
+
+def convex_corners_mm(outline) -> list[tuple[float, float]]:
+    """The corners of a counter-clockwise polygon whose interior angle is below 180°."""
+    n = len(outline)
+    out = []
+    for i in range(n):
+        (ax, ay), (bx, by), (cx, cy) = outline[i - 1], outline[i], outline[(i + 1) % n]
+        if (bx - ax) * (cy - by) - (by - ay) * (cx - bx) > 0:
+            out.append((bx, by))
+    return out
+
 
 def ply_grids(setup: FormingSetup) -> list:
     """The 10 mm GSA grid of each ply located in its reference mesh (post.grid)."""
     from drapesim.mesh import yarn_directions
     from drapesim.post.grid import track_grid
 
-    m, cfg = setup.model, setup.config
+    m = setup.model
     grids = []
-    for (e0, e1), orientation in zip(setup.ply_element_ranges, cfg.blank.orientations(),
-                                     strict=True):
-        g1, g2 = yarn_directions(orientation, cfg.blank.stitch_angle_deg)
+    for (e0, e1), ply in zip(setup.ply_element_ranges, setup.config.layup(), strict=True):
+        g1, g2 = yarn_directions(ply.orientation_deg, ply.stitch_angle_deg)
         grids.append(track_grid(m.node_X, m.elem_nodes[e0:e1], g1, g2))
     return grids
 
@@ -98,10 +118,10 @@ class Recorder:
     def __post_init__(self):
         from drapesim.mesh import yarn_directions
 
-        b = self.setup.config.blank
         self.stitch_directions = []
-        for o in b.orientations():
-            g1, g2 = (np.asarray(g, dtype=float) for g in yarn_directions(o, b.stitch_angle_deg))
+        for ply in self.setup.config.layup():
+            g1, g2 = (np.asarray(g, dtype=float)
+                      for g in yarn_directions(ply.orientation_deg, ply.stitch_angle_deg))
             self.stitch_directions.append((g1 + g2) / np.linalg.norm(g1 + g2))
 
     def __call__(self, solver, fields) -> None:
@@ -140,8 +160,12 @@ class Recorder:
         outlines = [(1e3 * punch_radius_m(punch.shape, punch.pose.origin_m[:2]), "punch"),
                     (1e3 * hole, "hole")]
         lim = float(np.max(np.abs(shear_deg))) or 1.0
-        criteria = defect_criteria(su.config, su.fabric)
-        classes = defects.classify(fields.shear_rad, fields.strain, criteria)
+        # each ply's positive onset is its own material's stitch damage onset
+        ply_criteria = [defect_criteria(su.config, f) for f in su.ply_fabrics]
+        criteria = ply_criteria[0]
+        classes = np.concatenate([
+            defects.classify(fields.shear_rad[e0:e1], fields.strain[e0:e1], c)
+            for (e0, e1), c in zip(su.ply_element_ranges, ply_criteria, strict=True)])
         faces_w = defects.face_wrinkling_strain(fields.strain, criteria.concave_family)
         g_concave = criteria.concave_family
         face_labels = (f"convex face (yarns G{3 - g_concave})",

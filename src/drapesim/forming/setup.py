@@ -22,7 +22,7 @@ from drapesim.forming.tools import (
     punch_shape_of,
 )
 from drapesim.materials import Fabric
-from drapesim.mesh import square_ply_mesh
+from drapesim.mesh import outline_cells, outline_ply_mesh, square_ply_mesh
 from drapesim.model import Model, build_model
 
 
@@ -41,6 +41,11 @@ class FormingSetup:
     ply_element_ranges: list[tuple[int, int]]
     ply_node_ranges: list[tuple[int, int]]
 
+    @property
+    def ply_fabrics(self) -> list[Fabric]:
+        """The material of each ply from the top."""
+        return [self.model.fabric_of_ply(k) for k in range(len(self.ply_element_ranges))]
+
     def solver(self, duration_s: float | None = None, **options):
         """An ExplicitSolver of this case at its start, run to the end of the motion or
         to ``duration_s`` [s] (``options``: ExplicitSolver's)."""
@@ -56,13 +61,70 @@ class FormingSetup:
 def element_count(config: FormConfig) -> int:
     """Elements of the model ``build`` makes of ``config`` (all plies), without building
     it: for the memory estimate before anything is allocated."""
+    if config.blank.outline_mm is not None:
+        _, _, keep = outline_cells(_outline_m(config), config.mesh.element_size_mm * 1e-3)
+        return config.blank.plies * int(keep.sum())
     n = max(1, int(round(config.blank.size_mm / config.mesh.element_size_mm)))
     return config.blank.plies * n * n
+
+
+def _outline_m(config: FormConfig) -> np.ndarray:
+    """The blank's outline [k, 2] in metres, counter-clockwise."""
+    return np.asarray(config.blank.outline(), dtype=float) * 1e-3
+
+
+def ply_mesh(config: FormConfig, ply, z_m: float):
+    """One ply's mesh: the square of blank.size_mm, or the polygon of blank.outline_mm."""
+    h = config.mesh.element_size_mm * 1e-3
+    if config.blank.outline_mm is None:
+        return square_ply_mesh(config.blank.size_mm * 1e-3, h,
+                               orientation_deg=ply.orientation_deg,
+                               stitch_angle_deg=ply.stitch_angle_deg, z_m=z_m)
+    return outline_ply_mesh(_outline_m(config), h, orientation_deg=ply.orientation_deg,
+                            stitch_angle_deg=ply.stitch_angle_deg, z_m=z_m)
+
+
+def ply_fabrics(config: FormConfig, fabric: Fabric) -> list[Fabric]:
+    """The material of each ply from the top: [[plies]]' material where given (one
+    object per distinct name or file), else ``fabric`` (the run's [material]). The plies
+    must share the thickness and, where the tools press through it, the compaction law:
+    the contacts take one of each."""
+    from drapesim.materials import load_material
+
+    loaded: dict[str, Fabric] = {}
+    fabrics = []
+    for k, ply in enumerate(config.layup()):
+        if ply.material is None:
+            fabrics.append(fabric)
+            continue
+        if ply.material not in loaded:
+            loaded[ply.material] = load_material(ply.material)
+        other = loaded[ply.material]
+        field = f"plies[{k}].material"
+        if other.thickness_m != fabric.thickness_m:
+            raise InputError(f"ply {k + 1}'s material {other.name} is "
+                             f"{other.thickness_m * 1e3:g} mm thick, the run's "
+                             f"{fabric.name} {fabric.thickness_m * 1e3:g} mm: the plies "
+                             "must share the thickness (the contacts take one)", field=field)
+        if config.tools.fabric_compaction and not _same_compaction(other, fabric):
+            raise InputError(f"ply {k + 1}'s material {other.name} has another compaction "
+                             f"law ([compaction]) than the run's {fabric.name}: the plies "
+                             "must share it (the tools press the stack through one)",
+                             field=field)
+        fabrics.append(other)
+    return fabrics
+
+
+def _same_compaction(a: Fabric, b: Fabric) -> bool:
+    if a.compaction is None or b.compaction is None:
+        return a.compaction is b.compaction
+    return bool(np.array_equal(a.compaction.kernel_args(), b.compaction.kernel_args()))
 
 
 def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     """Meshes, model, tools and stage of a forming configuration."""
     t = fabric.thickness_m
+    fabrics = ply_fabrics(config, fabric)
     tools = config.tools
     punch_shape, punch_xy_m, punch_field = punch_shape_of(config)
     reach_mm = 2e3 * punch_radius_m(punch_shape, punch_xy_m)
@@ -73,7 +135,6 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                          f"through the {2e3 * radius_hole:g} mm hole",
                          field=punch_field)
     h = config.mesh.element_size_mm * 1e-3
-    size = config.blank.size_mm * 1e-3
     n_plies = config.blank.plies
     compaction = fabric.compaction if tools.fabric_compaction else None
     # the tools touch the outer plies' mid-surfaces at half a ply's thickness: the
@@ -82,15 +143,15 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     # pressure of 1e-12 Pa, whose energies of 1e-30 J would read as a balance error)
     half = (0.5 * (1.0 + 1e-9) * compaction.free_thickness_m if compaction is not None
             else 0.5 * t)
-    meshes = [square_ply_mesh(size, h, orientation_deg=o,
-                              stitch_angle_deg=config.blank.stitch_angle_deg,
-                              z_m=half + (n_plies - k - 1) * t)
-              for k, o in enumerate(config.blank.orientations())]
+    meshes = [ply_mesh(config, ply, half + (n_plies - k - 1) * t)
+              for k, ply in enumerate(config.layup())]
     stack_top_m = 2.0 * half + (n_plies - 1) * t
     num = config.numerics
     factor = yarn_modulus_factor(config, fabric)
     target = num.mass_scaling_time_step_us * 1e-6 if num.mass_scaling_time_step_us else None
-    model = build_model(meshes, fabric, hourglass_coefficient=num.hourglass_coefficient,
+    model = build_model(meshes, fabric,
+                        ply_fabrics=fabrics if any(f is not fabric for f in fabrics) else None,
+                        hourglass_coefficient=num.hourglass_coefficient,
                         safety=num.time_step_safety, bulk_viscosity=num.bulk_viscosity,
                         hourglass_out_of_plane=num.hourglass_out_of_plane,
                         target_time_step_s=target,

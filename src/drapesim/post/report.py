@@ -169,9 +169,21 @@ def render(run_dir: Path, comparison: dict | None = None,
                  ["friction tool–fabric / fabric–fabric",
                   f"{process['friction_tool_fabric']:g} / {process['friction_fabric_fabric']:g}"],
                  ["blank-holder force", bhf]]
-    if blank:
-        rows += [["blank", f"{blank['size_mm']:g} mm square, orientation "
-                           f"{blank['orientation_deg']}°, stitch at "
+    outline = blank.get("outline_mm")
+    shape = (f"{blank.get('size_mm', 0):g} mm square" if not outline else
+             f"polygon of {len(outline)} corners ("
+             + ", ".join(f"{x:g}, {y:g}" for x, y in outline) + " mm)")
+    if blank and config.get("plies"):
+        names = summary.get("ply_materials") or []
+        rows += [["blank", shape]]
+        for k, ply in enumerate(config["plies"]):
+            orientation = ply.get("orientation_deg", blank["orientation_deg"])
+            stitch = ply.get("stitch_angle_deg", blank["stitch_angle_deg"])
+            name = names[k] if k < len(names) else ply.get("material", "")
+            rows += [[f"ply {k + 1}", f"orientation {orientation}°, stitch at {stitch:g}°"
+                                      + (f", {name}" if name else "")]]
+    elif blank:
+        rows += [["blank", f"{shape}, orientation {blank['orientation_deg']}°, stitch at "
                            f"{blank['stitch_angle_deg']:g}°"]]
     rows += [["steps, wall time", f"{summary['steps']:,} steps, {summary['wall_s']:.0f} s "
                                   f"({summary['ns_per_element_cycle']:.0f} ns per element-"

@@ -32,10 +32,14 @@ DRAPE_CSV_HEADER = "row,col,x_mm,y_mm,z_mm,shear_deg,on_tool"
 
 
 def net_spacing_mm(config: FormConfig) -> tuple[float, int]:
-    """(spacing in mm, cells per blank side, even)."""
+    """(spacing in mm, cells per side of the net, even): the net spans the blank's side,
+    or for a polygonal outline the square round the press axis that holds it."""
     wanted = min(GSA_SPACING_MM, config.mesh.element_size_mm)
-    cells = max(2, 2 * int(round(config.blank.size_mm / (2.0 * wanted))))
-    return config.blank.size_mm / cells, cells
+    side = config.blank.size_mm
+    if config.blank.outline_mm is not None:
+        side = 2.0 * max(max(abs(x), abs(y)) for x, y in config.blank.outline())
+    cells = max(2, 2 * int(round(side / (2.0 * wanted))))
+    return side / cells, cells
 
 
 def punch_surface(config: FormConfig):
@@ -87,12 +91,15 @@ def drape_plies(config: FormConfig, fabric: Fabric, *, pre_shear_deg: float = 0.
 
 
 def _drape_plies(config, fabric, surface, spacing_mm, cells, pre_shear_deg, min_energy):
+    from drapesim.forming.setup import ply_fabrics
+
     start = surface.apex
     nets = []
     wall0 = time.perf_counter()
-    cache: dict[float, tuple[float, Net]] = {}
-    for orientation in config.blank.orientations():
-        g1, g2 = yarn_directions(orientation, config.blank.stitch_angle_deg)
+    cache: dict[tuple, tuple[float, Net]] = {}
+    for ply, ply_fabric in zip(config.layup(), ply_fabrics(config, fabric), strict=True):
+        orientation = ply.orientation_deg
+        g1, g2 = yarn_directions(orientation, ply.stitch_angle_deg)
 
         def lay(pre, g1=g1, g2=g2):
             return drape_net(surface, start, g1, g2, spacing_m=spacing_mm * 1e-3,
@@ -100,11 +107,15 @@ def _drape_plies(config, fabric, surface, spacing_mm, cells, pre_shear_deg, min_
                              start_index=(cells // 2, cells // 2), pre_shear_deg=pre)
 
         if min_energy:
-            if orientation not in cache:  # plies of one orientation share their net
-                cache[orientation] = min_energy_pre_shear_deg(lay, fabric.shear)
-            nets.append(cache[orientation][1])
+            # plies of one orientation, stitch angle and material share their net
+            key = (orientation, ply.stitch_angle_deg, id(ply_fabric))
+            if key not in cache:
+                cache[key] = min_energy_pre_shear_deg(lay, ply_fabric.shear)
+            net = cache[key][1]
         else:
-            nets.append(lay(pre_shear_deg))
+            net = lay(pre_shear_deg)
+        # (a polygonal outline covers the hole, so the net on the punch lies within it)
+        nets.append(net)
     return nets, time.perf_counter() - wall0
 
 
@@ -140,8 +151,11 @@ def run(config: FormConfig, fabric: Fabric, out: Path, *, pre_shear_deg: float =
         from drapesim.forming.tools import punch_radius_m
 
         radius_mm = 1e3 * punch_radius_m(surface.tool.shape, surface.axis_xy)
+    from drapesim.forming.setup import ply_fabrics
+
     plies = []
-    for k, net in enumerate(nets, start=1):
+    for k, (net, ply_fabric) in enumerate(zip(nets, ply_fabrics(config, fabric),
+                                              strict=True), start=1):
         write_text(out / f"grid_ply{k}.csv", drape_csv(net))
         quads = net.quads()
         points = np.where(net.on_tool[:, None], net.xyz_m, 0.0)
@@ -160,7 +174,8 @@ def run(config: FormConfig, fabric: Fabric, out: Path, *, pre_shear_deg: float =
         plies.append({"shear_deg": shear_statistics(shear),
                       "pre_shear_deg": net.pre_shear_deg,
                       "nodes": int(net.row.size), "nodes_on_tool": int(net.on_tool.sum()),
-                      "shear_energy_J": net_shear_energy_J(net, fabric.shear)})
+                      "material": ply_fabric.name,
+                      "shear_energy_J": net_shear_energy_J(net, ply_fabric.shear)})
     summary = {"method": "min-energy" if min_energy else "kinematic",
                "spacing_mm": nets[0].spacing_m * 1e3,
                "tool": punch_description(config),

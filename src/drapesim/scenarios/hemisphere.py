@@ -188,6 +188,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "threads": numba.get_num_threads(),
         "added_mass_percent": m.added_mass_percent,
         "material": fabric.name,
+        "ply_materials": [f.name for f in su.ply_fabrics],
         "punch": su.stage.punch.tool.shape.description,
         "resumed": checkpoint is not None,
         "peak_punch_force_N": float(forces_N[peak]),
