@@ -77,6 +77,17 @@ class ToolEntry(_Strict):
         default_factory=lambda: [0.0, 0.0, -1.0], min_length=3, max_length=3,
         description="direction the punch travels by the stroke (normalised; it must have a "
         "downward component): [0, 0, -1] is the press axis")
+    press_direction: list[float] = Field(
+        default_factory=lambda: [0.0, 0.0, -1.0], min_length=3, max_length=3,
+        description="direction the blank holder presses along with the blank-holder force "
+        "and moves along under it (normalised; it must have a downward component): "
+        "[0, 0, -1] is the press axis")
+    travel_table: list[Annotated[list[float], Field(min_length=2, max_length=2)]] | None = \
+        Field(default=None, description="the punch's prescribed motion as [time_ms, "
+              "travel_mm] pairs along stroke_direction, the time counted from the end of "
+              "the clamping: from [0, 0], times increasing, the travel never decreasing, "
+              "to process.punch_stroke_mm at the punch phase's end (monotone cubic in "
+              "between). Unset: the smooth geometric ramp over process.punch_time_ms")
     axis_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0], min_length=2,
                                  max_length=2, description="x, y of the tool's axis (its "
                                  "local origin) over the blank, whose centre is 0, 0; for "
@@ -96,7 +107,8 @@ class ToolEntry(_Strict):
             if getattr(self, name) is None:
                 raise ValueError(f"a tool of shape {self.shape} needs {name}")
         allowed = set(needs) | {"role", "shape", "axis_mm"} | (
-            {"stroke_direction"} if self.role == "punch" else set()) | (
+            {"stroke_direction", "travel_table"} if self.role == "punch" else set()) | (
+            {"press_direction"} if self.role == "blank_holder" else set()) | (
             {"units", "grid_mm"} if self.shape == "stl" else set())
         # (a field at its default says nothing: a dumped and reloaded entry has them all)
         extra = sorted(n for n, f in type(self).model_fields.items()
@@ -104,11 +116,22 @@ class ToolEntry(_Strict):
                            call_default_factory=True))
         if extra:
             raise ValueError(f"{', '.join(extra)}: not a field of a tool of shape {self.shape}")
-        d = self.stroke_direction
-        length = sum(v * v for v in d) ** 0.5
-        if not length > 0 or d[2] / length > -0.1:
-            raise ValueError("stroke_direction must point down into the blank (its z "
-                             f"component below -0.1 of its length; got {d})")
+        if self.travel_table is not None:
+            table = self.travel_table
+            times, travels = [t for t, _ in table], [u for _, u in table]
+            if len(table) < 2 or table[0] != [0.0, 0.0]:
+                raise ValueError("travel_table starts with [0, 0] and has two rows or more")
+            if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+                raise ValueError("travel_table times must increase")
+            if any(b < a for a, b in zip(travels, travels[1:], strict=False)):
+                raise ValueError("travel_table travels must not decrease (the frames are "
+                                 "taken at travels)")
+        for name in ("stroke_direction", "press_direction"):
+            d = getattr(self, name)
+            length = sum(v * v for v in d) ** 0.5
+            if not length > 0 or d[2] / length > -0.1:
+                raise ValueError(f"{name} must point down into the blank (its z "
+                                 f"component below -0.1 of its length; got {d})")
         if self.size_mm is not None and not all(v > 0 for v in self.size_mm):
             raise ValueError("size_mm needs three positive edge lengths")
         if self.shape == "holed_platen" and self.edge_radius_mm >= 0.5 * self.hole_diameter_mm:
@@ -463,6 +486,19 @@ class FormConfig(_Strict):
         if isinstance(self.blank.orientation_deg, list) and \
                 len(self.blank.orientation_deg) != self.blank.plies:
             raise ValueError("blank.orientation_deg needs one value per ply")
+        punch = next((e for e in self.tool if e.role == "punch"), None)
+        if punch is not None and punch.travel_table is not None:
+            end_ms, end_mm = punch.travel_table[-1]
+            p = self.process
+            if abs(end_mm - p.punch_stroke_mm) > 1e-9 * max(1.0, p.punch_stroke_mm):
+                raise ValueError(f"the punch's travel_table ends at {end_mm:g} mm, the "
+                                 f"stroke (process.punch_stroke_mm) is {p.punch_stroke_mm:g} "
+                                 "mm: they must agree")
+            if p.punch_time_ms is not None and \
+                    abs(p.punch_time_ms - end_ms) > 1e-9 * max(1.0, end_ms):
+                raise ValueError(f"the punch's travel_table lasts {end_ms:g} ms, "
+                                 f"process.punch_time_ms says {p.punch_time_ms:g} ms: leave "
+                                 "punch_time_ms out (the table sets it) or make them agree")
         return self
 
 

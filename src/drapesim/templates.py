@@ -30,12 +30,14 @@ _TOOL_EXAMPLE = """\
 # grid_mm = 0.5
 # axis_mm = [0.0, 0.0]
 # stroke_direction = [0.0, 0.0, -1.0]
+# travel_table = [[0.0, 0.0], [100.0, 10.0], [250.0, 50.0]]   # [time_ms, travel_mm]
 #
 # [[tool]]
 # role = "die"                   # or "blank_holder"
 # shape = "holed_platen"         # holed_platen | plane | box | stl
 # hole_diameter_mm = 104.0
 # edge_radius_mm = 5.0
+# press_direction = [0.0, 0.0, -1.0]   # a blank holder's: where its force presses
 """
 
 _PLIES_EXAMPLE = """\

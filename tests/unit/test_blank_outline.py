@@ -47,7 +47,7 @@ def test_a_polygon_keeps_the_elements_inside_it(corners):
                     for i in range(len(corners)))
     meshed = float(np.sum(m.elem_area0[:m.element_count // 2])) * 1e6
     assert abs(meshed - area) < 0.5 * 5.0 * perimeter
-    assert abs(meshed - area) / area < 0.03
+    assert abs(meshed - area) / area < 0.003  # (0.074 % measured)
 
 
 def test_the_flange_corners_are_the_outlines_convex_ones():

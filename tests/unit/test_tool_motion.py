@@ -89,3 +89,28 @@ def test_a_checkpoint_of_the_layout_before_the_state_held_the_contacts_restores(
     # (absent then: the geometry is updated at the next step)
     assert parts["plyply0"].steps_since == 17
     assert parts["plyply0"].since_geometry == su.stage.ply_pairs[0].geometry_every
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, TILT_DEG])
+def test_a_blank_holder_pressing_along_a_tilted_direction_keeps_the_energy_account(tilt_deg):
+    t = math.radians(tilt_deg)
+    press = [0.0, math.sin(t), -math.cos(t)]
+    data = _config([0.0, 0.0, -1.0]).model_dump()
+    data["tool"].append({"role": "blank_holder", "shape": "holed_platen",
+                         "hole_diameter_mm": 104.0, "edge_radius_mm": 5.0,
+                         "press_direction": press})
+    su = hs.build(FormConfig.model_validate(data), load_material("fcim359"))
+    solver = su.solver(output_every=200)
+    solver.run(progress=False)
+    upper = solver.state.parts["upper"]
+    # the holder sank onto the stack along its press direction, pressed by the force
+    tool = su.stage.upper.tool
+    moved = tool.anchor_m(upper.offset_m) - tool.anchor_m(0.0)
+    assert upper.offset_m < -1e-8  # (0.35 µm into the stiff penalty)
+    np.testing.assert_allclose(moved / np.linalg.norm(moved), press, atol=1e-12)
+    assert su.control.blank_holder.press_direction == pytest.approx(tuple(press), abs=1e-15)
+    # its work is the force times its travel along the press direction, and every joule
+    # of it is booked
+    assert solver.state.parts["press"].bhf_work_J > 0.0
+    late = [e for e in solver.stats.energies if e.time_s > su.motion.clamp_s]
+    assert max(e.balance_error_percent for e in late) < 0.2

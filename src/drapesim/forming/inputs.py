@@ -7,7 +7,7 @@ import math
 
 from drapesim.config import FormConfig
 from drapesim.errors import InputError
-from drapesim.forming.motion import LEGACY_PUNCH_TIME_S, default_punch_time_s
+from drapesim.forming.motion import LEGACY_PUNCH_TIME_S, default_punch_time_s, punch_table
 from drapesim.forming.setup import implicit_sweeps, yarn_modulus_factor
 from drapesim.materials import Fabric
 
@@ -68,8 +68,10 @@ def resolved_config(config: FormConfig, fabric: Fabric) -> FormConfig:
     from drapesim.config import with_overrides
 
     computed = {}
+    table = punch_table(config)
     if config.process.punch_time_ms is None:
-        computed["process.punch_time_ms"] = default_punch_time_s(config) * 1e3
+        computed["process.punch_time_ms"] = (default_punch_time_s(config) * 1e3
+                                             if table is None else table[-1][0])
     factor = yarn_modulus_factor(config, fabric)
     if config.numerics.yarn_modulus_factor is None:
         computed["numerics.yarn_modulus_factor"] = factor

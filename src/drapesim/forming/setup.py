@@ -12,7 +12,13 @@ from drapesim.contact.shapes import Pose, Tool
 from drapesim.contact.tool import ToolContact
 from drapesim.control import FlangeDamping, ForceControl, PrescribedMotion, ToolControl
 from drapesim.errors import InputError
-from drapesim.forming.motion import CLAMP_FRACTION, PunchMotion, default_punch_time_s
+from drapesim.forming.motion import (
+    CLAMP_FRACTION,
+    PunchMotion,
+    TableMotion,
+    punch_table,
+    punch_time_s,
+)
 from drapesim.forming.stage import FormingStage
 from drapesim.forming.tools import (
     hole_of,
@@ -37,7 +43,7 @@ class FormingSetup:
     model: Model
     stage: FormingStage
     control: ToolControl
-    motion: PunchMotion
+    motion: PunchMotion | TableMotion
     ply_element_ranges: list[tuple[int, int]]
     ply_node_ranges: list[tuple[int, int]]
 
@@ -163,11 +169,12 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                  direction=punch_direction(config), name="punch")
     lower = platen_tool(config, "die", 0.0)
     upper = platen_tool(config, "blank_holder", stack_top_m)
-    duration = (config.process.punch_time_ms * 1e-3 if config.process.punch_time_ms
-                else default_punch_time_s(config))
-    motion = PunchMotion.of_duration(config.process.punch_stroke_mm * 1e-3,
-                                     CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION),
-                                     duration)
+    duration = punch_time_s(config)
+    clamp_s = CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION)
+    travel = punch_table(config)
+    motion = (PunchMotion.of_duration(config.process.punch_stroke_mm * 1e-3, clamp_s,
+                                      duration) if travel is None
+              else TableMotion.of_table(travel, clamp_s))
     table = np.array(config.process.blank_holder_force, dtype=float)
     mu_tool = config.process.friction_tool_fabric
     node_area = np.bincount(model.elem_nodes.ravel(),
@@ -189,7 +196,8 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     punch_motion = PrescribedMotion("punch", tuple(0.0 - c for c in punch.direction), motion)
     control = ToolControl(
         duration_s=motion.duration_s, punch=punch_motion,
-        blank_holder=ForceControl("upper", (0.0, 0.0, -1.0), punch_motion,
+        blank_holder=ForceControl("upper", tuple(0.0 - c for c in upper.direction),
+                                  punch_motion,
                                   travel_m=table[:, 0] * 1e-3, force_N=table[:, 1],
                                   ramp_s=motion.clamp_s,
                                   mass_kg=tools.blank_holder_mass_kg),

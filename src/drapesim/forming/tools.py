@@ -47,8 +47,8 @@ def tool_shape(entry, facing: int = 1):
 def platen_tool(config: FormConfig, role: str, face_z_m: float) -> Tool:
     """The die (role "die": under the blank, its highest point at ``face_z_m``) or the
     blank holder ("blank_holder": on it, its lowest point at ``face_z_m``): the [[tool]]
-    of that role, else [tools]' holed platen. Both move along z only (the die not at
-    all, the blank holder under the force)."""
+    of that role, else [tools]' holed platen. The die stays put; the blank holder moves
+    under its force along its press_direction (the press axis by default)."""
     from drapesim.contact.shapes import Plane
 
     facing = 1 if role == "die" else -1
@@ -66,7 +66,25 @@ def platen_tool(config: FormConfig, role: str, face_z_m: float) -> Tool:
     # the point of the solid nearest the blank at the face height
     z = face_z_m - facing * Tool(shape, Pose((0.0, 0.0, 0.0), rotation)).support(toward_blank)
     return Tool(shape, Pose((entry.axis_mm[0] * 1e-3, entry.axis_mm[1] * 1e-3, z), rotation),
-                name=name)
+                direction=(platen_direction(config) if role == "blank_holder"
+                           else (0.0, 0.0, 1.0)), name=name)
+
+
+def platen_direction(config: FormConfig) -> tuple[float, float, float]:
+    """The unit direction the blank holder's offset follows (+ away from the blank): the
+    opposite of its press_direction, +z for the reference case."""
+    return _offset_direction(config, "blank_holder", "press_direction")
+
+
+def _offset_direction(config: FormConfig, role: str, key: str) -> tuple[float, float, float]:
+    """The unit direction a tool's offset follows: the opposite of the direction ``key``
+    of the [[tool]] of ``role`` (where it travels or presses), +z without one."""
+    entry = next((e for e in config.tool if e.role == role), None)
+    if entry is None:
+        return (0.0, 0.0, 1.0)
+    d = np.asarray(getattr(entry, key), dtype=float)
+    d = -d / np.linalg.norm(d)
+    return (float(d[0]), float(d[1]), float(d[2]))
 
 
 def punch_shape_of(config: FormConfig):
@@ -82,12 +100,7 @@ def punch_shape_of(config: FormConfig):
 def punch_direction(config: FormConfig) -> tuple[float, float, float]:
     """The unit direction of the punch's offset (the opposite of its stroke, which the
     offset −u·direction follows): +z for the reference case."""
-    entry = next((e for e in config.tool if e.role == "punch"), None)
-    if entry is None:
-        return (0.0, 0.0, 1.0)
-    d = np.asarray(entry.stroke_direction, dtype=float)
-    d = -d / np.linalg.norm(d)
-    return (float(d[0]), float(d[1]), float(d[2]))
+    return _offset_direction(config, "punch", "stroke_direction")
 
 
 def punch_radius_m(shape, xy_m) -> float:
