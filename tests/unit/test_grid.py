@@ -81,3 +81,21 @@ def test_grid_csv_format():
     assert lines[0] == GRID_CSV_HEADER == "row,col,x_mm,y_mm,z_mm,shear_deg"
     assert lines[1] == "0,0,1.0000,2.0000,0.0000,1.5000"
     assert lines[2] == "1,0,11.0000,2.0000,0.0000,"
+
+
+@pytest.mark.parametrize("orientation_deg, stitch_deg", [(0.0, 30.0), (20.0, 45.0)])
+def test_grid_points_sit_where_the_lattice_puts_them_when_the_yarns_cross_the_mesh(
+        orientation_deg, stitch_deg):
+    # yarns not along the mesh lines: an element is a parallelogram in the yarns'
+    # coordinates, and the box test alone would hand a point to a neighbour (its
+    # weights then clamped to that neighbour's edge)
+    mesh = square_ply_mesh(0.3, 0.0075, orientation_deg=orientation_deg,
+                           stitch_angle_deg=stitch_deg)
+    g1, g2 = mesh.elem_G[0]
+    grid = track_grid(mesh.node_X, mesh.elem_nodes, g1, g2)
+    x = grid.positions_m(mesh.node_X)
+    assert len(grid.row) > 500
+    # each point's yarn coordinates are its lattice indices times the spacing
+    a0, b0 = (mesh.node_X @ g1).min(), (mesh.node_X @ g2).min()
+    np.testing.assert_allclose(x @ g1, a0 + 0.01 * grid.row, atol=1e-12)
+    np.testing.assert_allclose(x @ g2, b0 + 0.01 * grid.col, atol=1e-12)

@@ -62,7 +62,7 @@ def track_grid(node_X: np.ndarray, elem_nodes: np.ndarray, g1: np.ndarray, g2: n
     pa = a0 + rr * spacing_m
     pb = b0 + cc * spacing_m
     # element-local coordinates: the reference plies are structured quads, rectangles
-    # in (a, b), so the centre-tangent inverse map is exact
+    # in the plane, so parallelograms in (a, b): the centre-tangent inverse is exact
     corners_a = node_X[elem_nodes] @ g1
     corners_b = node_X[elem_nodes] @ g2
     lo_a, hi_a = corners_a.min(axis=1), corners_a.max(axis=1)
@@ -71,9 +71,13 @@ def track_grid(node_X: np.ndarray, elem_nodes: np.ndarray, g1: np.ndarray, g2: n
     for r, c, x_a, x_b in zip(rr, cc, pa, pb, strict=True):
         inside = np.flatnonzero((lo_a - tol <= x_a) & (x_a <= hi_a + tol)
                                 & (lo_b - tol <= x_b) & (x_b <= hi_b + tol))
-        if inside.size == 0:
+        # the box test admits neighbours of the holding element where the elements are
+        # parallelograms in (a, b) (yarns not along the mesh lines): keep the first
+        # whose local coordinates lie within it
+        e = next((int(k) for k in inside
+                  if _inside_element(corners_a[k], corners_b[k], x_a, x_b, 1e-6)), None)
+        if e is None:
             continue
-        e = int(inside[0])
         w = _bilinear_weights(corners_a[e], corners_b[e], x_a, x_b)
         keep_row.append(r)
         keep_col.append(c)
@@ -83,13 +87,25 @@ def track_grid(node_X: np.ndarray, elem_nodes: np.ndarray, g1: np.ndarray, g2: n
                        np.array(weights))
 
 
-def _bilinear_weights(ca: np.ndarray, cb: np.ndarray, pa: float, pb: float) -> np.ndarray:
-    """Weights of (pa, pb) in the quad with corner coordinates (ca, cb) [4] (a
-    parallelogram: the centre-tangent inverse is exact), clamped to the element."""
+def _local_coordinates(ca: np.ndarray, cb: np.ndarray, pa: float, pb: float):
+    """(ξ, η) of (pa, pb) in the quad with corner coordinates (ca, cb) [4] (a
+    parallelogram: the centre-tangent inverse is exact); within [−1, 1]² inside it."""
     centre = np.array([ca.mean(), cb.mean()])
     u = 0.25 * np.array([-ca[0] + ca[1] + ca[2] - ca[3], -cb[0] + cb[1] + cb[2] - cb[3]])
     w = 0.25 * np.array([-ca[0] - ca[1] + ca[2] + ca[3], -cb[0] - cb[1] + cb[2] + cb[3]])
-    xi, eta = np.linalg.solve(np.column_stack([u, w]), np.array([pa, pb]) - centre)
+    return np.linalg.solve(np.column_stack([u, w]), np.array([pa, pb]) - centre)
+
+
+def _inside_element(ca: np.ndarray, cb: np.ndarray, pa: float, pb: float,
+                    tol: float) -> bool:
+    xi, eta = _local_coordinates(ca, cb, pa, pb)
+    return abs(xi) <= 1.0 + tol and abs(eta) <= 1.0 + tol
+
+
+def _bilinear_weights(ca: np.ndarray, cb: np.ndarray, pa: float, pb: float) -> np.ndarray:
+    """Weights of (pa, pb) in the quad with corner coordinates (ca, cb) [4] (a
+    parallelogram), clamped to the element."""
+    xi, eta = _local_coordinates(ca, cb, pa, pb)
     xi, eta = np.clip(xi, -1.0, 1.0), np.clip(eta, -1.0, 1.0)
     return 0.25 * np.array([(1 - xi) * (1 - eta), (1 + xi) * (1 - eta), (1 + xi) * (1 + eta),
                             (1 - xi) * (1 + eta)])
