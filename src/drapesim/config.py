@@ -550,5 +550,16 @@ def with_overrides(config: FormConfig, **dotted) -> FormConfig:
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise InputError(f"unknown config section '{section}' (expected one of "
                              f"{', '.join(data)}){hint}", field=key)
-        data[section][name] = value
+        target = data[section]
+        if isinstance(target, list):  # [[tool]], [[plies]]: "plies.1.orientation_deg"
+            index, _, name = name.partition(".")
+            if not target:
+                raise InputError(f"the configuration has no [[{section}]] entries to set "
+                                 "a key of", field=key)
+            if not index.isdigit() or int(index) >= len(target) or not name:
+                raise InputError(f"a key of [[{section}]] is named by its entry's index "
+                                 f"from 0 (0 to {len(target) - 1} here) and the key, e.g. "
+                                 f"{section}.0.<key>", field=key)
+            target = target[int(index)]
+        target[name] = value
     return validate(FormConfig, data, None)

@@ -149,3 +149,15 @@ def test_a_run_keeps_each_ply_material_and_resumes_on_it(tmp_path, woven_file):
     path = out / "material_ply2.toml"
     path.write_text(path.read_text().replace("woven-test", "woven-edited"))
     assert inputs_digest(out) != before
+
+
+def test_a_sweep_or_override_sets_a_ply_by_its_index():
+    from drapesim.config import with_overrides
+
+    config = FormConfig.model_validate({"plies": [{}, {"orientation_deg": 90.0}]})
+    turned = with_overrides(config, **{"plies.1.orientation_deg": 45.0})
+    assert [p.orientation_deg for p in turned.layup()] == [0.0, 45.0]
+    for key in ("plies.orientation_deg", "plies.2.orientation_deg", "tool.0.shape"):
+        with pytest.raises(InputError) as info:
+            with_overrides(config, **{key: 1.0})
+        assert info.value.field == key
