@@ -68,7 +68,7 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         # another yarn modulus factor than the run's changes the step: the state is
         # stepped on with it (a timing, not a continuation of the run)
         meta["solver"]["dt"] = solver.dt
-        hemisphere.restore_state(solver, setup, arrays, meta)
+        hemisphere.restore_state(solver, arrays, meta)
         punch_mm = float(meta["punch_mm"])
     for _ in range(100):  # compile and settle the contacts
         solver.step()

@@ -277,17 +277,6 @@ def distance_to_outline_mm(points, x: float, y: float) -> float:
     return best
 
 
-def point_in_polygon(points, x: float, y: float) -> bool:
-    """Whether (x, y) lies inside a polygon (even–odd rule)."""
-    inside = False
-    n = len(points)
-    for i in range(n):
-        (ax, ay), (bx, by) = points[i], points[(i + 1) % n]
-        if (ay > y) != (by > y) and x < ax + (y - ay) * (bx - ax) / (by - ay):
-            inside = not inside
-    return inside
-
-
 class PlyEntry(_Strict):
     """One ply of ``[[plies]]``, from the top (ply 1, on the punch side) down: its
     orientation, stitch angle and material; a key left out takes [blank]'s (or
@@ -435,6 +424,15 @@ class FormConfig(_Strict):
                                   "layup ply by ply from the top ([[plies]]): orientation, "
                                   "stitch angle, material; it sets blank.plies")
 
+    def hole_mm(self) -> tuple[float, float]:
+        """(diameter, edge radius) of the blank-holder hole [mm]: the die's of [[tool]]
+        where it is a holed platen, else [tools]' (which also stands for a die of another
+        shape in the statistics "inside the hole" and the maps' outline)."""
+        die = next((e for e in self.tool if e.role == "die"), None)
+        if die is not None and die.shape == "holed_platen":
+            return die.hole_diameter_mm, die.edge_radius_mm
+        return self.tools.hole_diameter_mm, self.tools.hole_edge_radius_mm
+
     def layup(self) -> list[Ply]:
         """Each ply's orientation, stitch angle and material (None: [material]), from
         the top: [[plies]] where given, else [blank]'s values."""
@@ -461,13 +459,13 @@ class FormConfig(_Strict):
         if self.blank.outline_mm is None and t.hole_diameter_mm >= self.blank.size_mm:
             raise ValueError("the blank must be larger than the blank-holder hole")
         if self.blank.outline_mm is not None:
-            # the die's hole where it is a holed platen (the punch passes through it)
-            die = next((e for e in self.tool if e.role == "die"), None)
-            hole = (die.hole_diameter_mm if die is not None and die.shape == "holed_platen"
-                    else t.hole_diameter_mm)
+            from matplotlib.path import Path
+
+            hole = self.hole_mm()[0]
+
             outline = self.blank.outline()
             margin = distance_to_outline_mm(outline, 0.0, 0.0)
-            if not point_in_polygon(outline, 0.0, 0.0) or margin <= 0.5 * hole:
+            if not Path(outline).contains_point((0.0, 0.0)) or margin <= 0.5 * hole:
                 raise ValueError("blank.outline_mm must cover the blank-holder hole (the "
                                  f"{hole:g} mm circle round the press axis at 0, 0)")
         if self.mesh.element_size_mm > 0.25 * t.hole_diameter_mm:

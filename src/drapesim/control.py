@@ -23,6 +23,13 @@ from drapesim.amplitudes import smooth_step
 from drapesim.errors import InputError
 
 
+def fill_identity(out: np.ndarray) -> None:
+    """Write the identity map into ``out`` [3, 3] (no allocation): the affine map of a
+    Control that moves no node directly."""
+    out[:, :] = 0.0
+    out[0, 0] = out[1, 1] = out[2, 2] = 1.0
+
+
 @dataclass(frozen=True)
 class PrescribedMotion:
     """A tool moved by the travel u(t) [m] of ``motion`` (offset_m, velocity_m_per_s,
@@ -101,8 +108,7 @@ class ToolControl:
     centre: np.ndarray = field(default_factory=lambda: np.zeros(3), repr=False)
 
     def fill_affine(self, time_s: float, out: np.ndarray) -> None:
-        out[:, :] = 0.0
-        out[0, 0] = out[1, 1] = out[2, 2] = 1.0
+        fill_identity(out)
 
     def blank_holder_force_N(self, time_s: float) -> float:
         return self.blank_holder.force_at(time_s)
@@ -117,7 +123,7 @@ class ToolControl:
 def check_same_control(control, recorded: dict | None, path) -> None:
     """Refuse to resume under a Control other than the checkpoint's (a checkpoint
     written before it kept one, ``recorded`` None, is taken as it is)."""
-    if recorded is None or not hasattr(control, "describe"):
+    if recorded is None:
         return
     now = json.loads(json.dumps(control.describe()))
     if now != recorded:

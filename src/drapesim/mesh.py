@@ -87,12 +87,16 @@ def square_ply_mesh(size_m: float, element_size_m: float, orientation_deg: float
     n = max(1, int(round(size_m / element_size_m)))
     edges = np.linspace(-0.5 * size_m, 0.5 * size_m, n + 1)
     g1, g2 = yarn_directions(orientation_deg, stitch_angle_deg)
-    mesh = grid_mesh(edges, edges, g1, g2)
-    if z_m:
-        X = mesh.node_X.copy()
-        X[:, 2] = z_m
-        mesh = PlyMesh(X, mesh.elem_nodes, mesh.elem_G, mesh.elem_yarn_present)
-    return mesh
+    return _at_height(grid_mesh(edges, edges, g1, g2), z_m)
+
+
+def _at_height(mesh: PlyMesh, z_m: float) -> PlyMesh:
+    """The flat mesh ``mesh`` (at z = 0) moved to height ``z_m``."""
+    if not z_m:
+        return mesh
+    X = mesh.node_X.copy()
+    X[:, 2] = z_m
+    return PlyMesh(X, mesh.elem_nodes, mesh.elem_G, mesh.elem_yarn_present)
 
 
 def outline_cells(outline_m, element_size_m: float):
@@ -124,8 +128,4 @@ def outline_ply_mesh(outline_m, element_size_m: float, orientation_deg: float = 
     if not keep.any():
         raise InputError("the blank's outline holds no element centre at this element size")
     g1, g2 = yarn_directions(orientation_deg, stitch_angle_deg)
-    mesh = grid_mesh(x_edges, y_edges, g1, g2, keep=keep)
-    X = mesh.node_X.copy()
-    X[:, 2] = z_m
-    return PlyMesh(X, mesh.elem_nodes, mesh.elem_G, mesh.elem_yarn_present)
-
+    return _at_height(grid_mesh(x_edges, y_edges, g1, g2, keep=keep), z_m)

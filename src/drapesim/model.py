@@ -158,7 +158,8 @@ class Model:
     longer stable step by 1/√f); their compressive stiffness κ·E·t and the hourglass
     stiffness stay those of the material (docs/decisions.md)."""
     ply_fabrics: tuple = ()
-    """The material of each ply (empty: ``fabric`` for all)."""
+    """The material of each ply where they are not all ``fabric`` (empty: ``fabric``
+    for all)."""
 
     def __post_init__(self):
         # immutable to the last element: the time loop, the stages and the output only
@@ -187,18 +188,19 @@ class Model:
     def law_slices(self) -> list[tuple[int, int, tuple]]:
         """(first element, end, law_args) of each run of consecutive elements whose plies
         share a material: one slice over all elements where every ply has the same."""
-        if not self.ply_fabrics or all(f is self.fabric for f in self.ply_fabrics):
+        if not self.ply_fabrics:
             return [(0, self.element_count, self.law_args())]
+        # plies are contiguous in element order: a run ends where the material changes
         ends = np.flatnonzero(np.diff(self.elem_ply)) + 1
-        starts = [0, *ends.tolist()]
-        stops = [*ends.tolist(), self.element_count]
-        slices = []
-        for e0, e1 in zip(starts, stops, strict=True):
+        slices, previous = [], None
+        for e0, e1 in zip([0, *ends.tolist()], [*ends.tolist(), self.element_count],
+                          strict=True):
             fabric = self.fabric_of_ply(int(self.elem_ply[e0]))
-            if slices and self.fabric_of_ply(int(self.elem_ply[slices[-1][0]])) is fabric:
+            if fabric is previous:
                 slices[-1] = (slices[-1][0], e1, slices[-1][2])
             else:
                 slices.append((e0, e1, self.law_args(fabric)))
+            previous = fabric
         return slices
 
     def law_args(self, fabric: Fabric | None = None):
@@ -344,5 +346,5 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         physical_mass_kg=physical, added_mass_kg=float(np.sum(elem_mass)) - physical,
         ply_count=len(meshes), yarn_modulus_factor=float(yarn_modulus_factor),
         reference_time_step_s=reference_step,
-        ply_fabrics=tuple(fabrics) if ply_fabrics is not None else (),
+        ply_fabrics=(tuple(fabrics) if any(f is not fabric for f in fabrics) else ()),
     )

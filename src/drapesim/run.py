@@ -61,11 +61,10 @@ class Harness:
         arrays, scalars = solver.checkpoint_data()
         extra_arrays, extra_meta = self.payload(solver)
         arrays.update(extra_arrays)
-        control = solver.control
         meta = {"kind": self.kind, "reason": reason, "inputs_sha256": self.inputs_sha256,
                 "threads": numba.get_num_threads(), "solver": scalars,
-                "control": control.describe() if hasattr(control, "describe") else None,
-                **extra_meta, "run_wall_s": self.wall_s()}
+                "control": solver.control.describe(), **extra_meta,
+                "run_wall_s": self.wall_s()}
         return write_checkpoint(self.out / CHECKPOINT_NAME, arrays, meta)
 
     def attach(self, solver, *, at_steps=(), every_min: float = 0.0,

@@ -22,6 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
+from drapesim.control import fill_identity
 from drapesim.criteria import QualityLimits  # noqa: F401 (re-exported)
 from drapesim.errors import InputError
 from drapesim.kernels.integrate import advance_affine, gather_and_advance, kinetic_energy
@@ -108,6 +109,10 @@ class Control(Protocol):
 
     def fill_affine(self, time_s: float, out: np.ndarray) -> None:
         """Write A(t) [3, 3] into ``out`` (no allocation)."""
+
+    def describe(self) -> dict:
+        """The Control as plain numbers: what a checkpoint keeps, and a resume compares
+        with the one it rebuilds (drapesim.control.check_same_control)."""
 
 
 @dataclass
@@ -331,19 +336,17 @@ class ExplicitSolver:
         The State's and the fields' arrays are never replaced (a restore copies into
         them), so the views stay theirs."""
         m, s, f = self.model, self.state, self.fields
-        full = len(self._laws) == 1
+        whole = len(self._laws) == 1
         self._membrane_calls, self._field_calls = [], []
         for e0, e1, law in self._laws:
-            cut = slice(None) if full else slice(e0, e1)
-
-            def rows(*arrays, cut=cut):
-                return tuple(a if full else a[cut] for a in arrays)
+            def rows(*arrays, e0=e0, e1=e1):
+                return arrays if whole else tuple(a[e0:e1] for a in arrays)
 
             self._membrane_calls.append((rows(
                 m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
                 m.elem_hg_stiffness, m.elem_viscosity, m.elem_yarn_weight,
                 m.elem_shear_weight, s.elem_gamma_max, s.elem_dissipation,
-                s.elem_viscous_work, s.elem_flag), law, rows(s.corner_force)[0]))
+                s.elem_viscous_work, s.elem_flag), law, *rows(s.corner_force)))
             self._field_calls.append((rows(
                 m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
                 m.elem_hg_stiffness, m.elem_yarn_weight, m.elem_shear_weight,
@@ -757,8 +760,7 @@ class HeldNodes:
         return cls(duration_s, nodes, model.node_X[nodes].copy())
 
     def fill_affine(self, time_s: float, out: np.ndarray) -> None:
-        out[:, :] = 0.0
-        out[0, 0] = out[1, 1] = out[2, 2] = 1.0
+        fill_identity(out)
 
     def describe(self) -> dict:
         """The Control as plain numbers (what a checkpoint keeps)."""

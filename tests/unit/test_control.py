@@ -67,7 +67,7 @@ def test_a_checkpoint_is_the_state_and_the_control(tmp_path):
                                   solver.state.parts["plyply0"].contact_elems)
     # restored into a fresh solver, it goes on bitwise
     fresh = su.solver()
-    hs.restore_state(fresh, su, arrays, meta)
+    hs.restore_state(fresh, arrays, meta)
     for _ in range(200):
         solver.step()
         fresh.step()

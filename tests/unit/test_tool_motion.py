@@ -77,7 +77,7 @@ def test_a_checkpoint_of_the_layout_before_the_state_held_the_contacts_restores(
             "stage": stage_scalars}
     fresh = hs.build(config, load_material("fcim359"))
     restored = fresh.solver()
-    hs.restore_state(restored, fresh, old, meta)
+    hs.restore_state(restored, old, meta)
     parts = restored.state.parts
     np.testing.assert_array_equal(parts["punch"].force_along, old["stage.punch.force_z"])
     np.testing.assert_array_equal(parts["upper"].normal, old["stage.upper.normal"])

@@ -109,6 +109,7 @@ def write_run_inputs(out, config: FormConfig, fabric: Fabric) -> None:
     for name, text in zip(RUN_INPUTS, render_run_inputs(config, fabric), strict=True):
         write_text(out / name, text)
 
+
 def with_legacy_defaults(config: FormConfig, path) -> FormConfig:
     """Put LEGACY_DEFAULTS into ``config`` for the keys its file does not name."""
     import tomllib

@@ -3,6 +3,7 @@ travel table) and its duration."""
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -130,8 +131,6 @@ class TableMotion:
 
     def _piece(self, t: float):
         """(knot index i, local s ∈ [0, 1], piece length h) of time t after clamping."""
-        import bisect
-
         i = min(max(bisect.bisect_right(self.times_s, t) - 1, 0), len(self.times_s) - 2)
         h = self.times_s[i + 1] - self.times_s[i]
         return i, (t - self.times_s[i]) / h, h

@@ -10,7 +10,6 @@ import numpy as np
 
 from drapesim.config import FormConfig
 from drapesim.forming.setup import FormingSetup
-from drapesim.forming.stage import plyply_name
 from drapesim.forming.tools import hole_of, punch_radius_m
 from drapesim.materials import Fabric
 from drapesim.post.statistics import shear_statistics
@@ -60,15 +59,12 @@ def region_shear(ply_shear_deg: np.ndarray, reference_centres_m: np.ndarray,
     xy_mm = reference_centres_m[:, :2] * 1e3
     r = np.hypot(xy_mm[:, 0], xy_mm[:, 1])
     pole = r <= max(POLE_RADIUS_MM, 0.75 * h_mm)
+    # the squares of that side at the outline's convex corners (a square blank's four:
+    # where |x| and |y| ≥ half its side − the square's, the differences exact)
     side = max(CORNER_SIZE_MM, h_mm)
-    blank = setup.config.blank
-    if blank.outline_mm is None:
-        reach = 0.5 * blank.size_mm - side
-        corner = np.all(np.abs(xy_mm) >= reach, axis=1)
-    else:  # the squares of that side at the outline's convex corners
-        corner = np.zeros(len(xy_mm), dtype=bool)
-        for vertex in convex_corners_mm(blank.outline()):
-            corner |= np.max(np.abs(xy_mm - vertex), axis=1) <= side
+    corner = np.zeros(len(xy_mm), dtype=bool)
+    for vertex in convex_corners_mm(setup.config.blank.outline()):
+        corner |= np.max(np.abs(xy_mm - vertex), axis=1) <= side
     c = ply_shear_deg[corner]
     corners = ({"mean": float(np.mean(c)), "min": float(np.min(c)), "max": float(np.max(c))}
                if c.size else {"mean": None, "min": None, "max": None})
@@ -147,8 +143,8 @@ class Recorder:
         st, parts = su.stage, s.parts
         contact_N = (parts["punch"].normal_force + parts["lower"].normal_force
                      + parts["upper"].normal_force)
-        for k, pair in enumerate(st.ply_pairs):
-            np.add.at(contact_N, pair.slave_nodes, parts[plyply_name(k)].normal_force)
+        for name, pair in st.plyply_contacts():
+            np.add.at(contact_N, pair.slave_nodes, parts[name].normal_force)
         area = st.upper.node_area_m2
         shear_deg = np.degrees(fields.shear_rad)
         centres = s.node_x[m.elem_nodes].mean(axis=1)

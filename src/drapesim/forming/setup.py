@@ -80,7 +80,9 @@ def _outline_m(config: FormConfig) -> np.ndarray:
 
 
 def ply_mesh(config: FormConfig, ply, z_m: float):
-    """One ply's mesh: the square of blank.size_mm, or the polygon of blank.outline_mm."""
+    """One ply's mesh: the square of blank.size_mm, or the polygon of blank.outline_mm.
+    (The square keeps its own path: its element count is rounded in mm, the outline's
+    in metres, which can part where size / element size falls on a half.)"""
     h = config.mesh.element_size_mm * 1e-3
     if config.blank.outline_mm is None:
         return square_ply_mesh(config.blank.size_mm * 1e-3, h,
@@ -155,8 +157,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     num = config.numerics
     factor = yarn_modulus_factor(config, fabric)
     target = num.mass_scaling_time_step_us * 1e-6 if num.mass_scaling_time_step_us else None
-    model = build_model(meshes, fabric,
-                        ply_fabrics=fabrics if any(f is not fabric for f in fabrics) else None,
+    model = build_model(meshes, fabric, ply_fabrics=fabrics,
                         hourglass_coefficient=num.hourglass_coefficient,
                         safety=num.time_step_safety, bulk_viscosity=num.bulk_viscosity,
                         hourglass_out_of_plane=num.hourglass_out_of_plane,
@@ -187,10 +188,28 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     def tool_contact(tool, mu=mu_tool):
         return ToolContact(tool, mu, n, node_area_m2=node_area, compaction=law)
 
+    e_off = np.cumsum([0] + [m.element_count for m in meshes])
+    n_off = np.cumsum([0] + [m.node_count for m in meshes])
+    ply_pairs = []
+    for k in range(len(meshes) - 1):
+        # ply k lies above ply k + 1: a slave above its master sits on the master's
+        # normal side (+1), one below on the other (−1)
+        for slave, master, side in ((k, k + 1, 1.0), (k + 1, k, -1.0)):
+            ply_pairs.append(PlyPlyContact(
+                slave_nodes=np.arange(n_off[slave], n_off[slave + 1], dtype=np.int64),
+                master_elem_nodes=np.ascontiguousarray(
+                    model.elem_nodes[e_off[master]:e_off[master + 1]]),
+                friction=config.process.friction_fabric_fabric, element_size_m=h,
+                node_count=n, side=side, contact_distance_m=t,
+                geometry_every=num.contact_geometry_every,
+                # updated every step, no slot is needed for a contact not yet begun: a
+                # margin would only let such elements take the MAX_ACTIVE slots
+                geometry_margin_m=(GEOMETRY_MARGIN * t if num.contact_geometry_every > 1
+                                   else 0.0)))
     stage = FormingStage(
         punch=tool_contact(punch, mu_punch), lower=tool_contact(lower),
-        upper=tool_contact(upper), platen_mass_kg=tools.blank_holder_mass_kg,
-        contact_offset_m=0.5 * t, alpha=num.contact_penalty, damping=num.contact_damping,
+        upper=tool_contact(upper), contact_offset_m=0.5 * t, alpha=num.contact_penalty,
+        damping=num.contact_damping, ply_pairs=ply_pairs,
         plyply_alpha=num.plyply_contact_penalty, stick_alpha=num.contact_stick_penalty,
         implicit_sweeps=implicit_sweeps(num, factor))
     punch_motion = PrescribedMotion("punch", tuple(0.0 - c for c in punch.direction), motion)
@@ -204,34 +223,16 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
         flange_damping=FlangeDamping(num.flange_damping_per_s, (
             num.flange_damping_from_mm * 1e-3 if num.flange_damping_from_mm
             else radius_hole + fillet)))
-    stage._damping_force = np.zeros((n, 3))
     if tools.compaction_areal_density and compaction is not None:
         stage.use_areal_density(model.element_count, node_area)
     if num.flange_damping_per_s * model.time_step_s > 0.1:
         raise InputError(f"flange damping of {num.flange_damping_per_s:g} /s is too strong for "
                          f"the time step of {model.time_step_s * 1e6:.3g} µs: keep "
                          "rate × step below 0.1", field="numerics.flange_damping_per_s")
-    e_off = np.cumsum([0] + [m.element_count for m in meshes])
-    n_off = np.cumsum([0] + [m.node_count for m in meshes])
-    stage.ply_pairs = []
-    for k in range(len(meshes) - 1):
-        # ply k lies above ply k + 1: a slave above its master sits on the master's
-        # normal side (+1), one below on the other (−1)
-        for slave, master, side in ((k, k + 1, 1.0), (k + 1, k, -1.0)):
-            stage.ply_pairs.append(PlyPlyContact(
-                slave_nodes=np.arange(n_off[slave], n_off[slave + 1], dtype=np.int64),
-                master_elem_nodes=np.ascontiguousarray(
-                    model.elem_nodes[e_off[master]:e_off[master + 1]]),
-                friction=config.process.friction_fabric_fabric, element_size_m=h,
-                node_count=n, side=side, contact_distance_m=t,
-                geometry_every=num.contact_geometry_every,
-                # updated every step, no slot is needed for a contact not yet begun: a
-                # margin would only let such elements take the MAX_ACTIVE slots
-                geometry_margin_m=(GEOMETRY_MARGIN * t if num.contact_geometry_every > 1
-                                   else 0.0)))
     return FormingSetup(config, fabric, model, stage, control, motion,
                         [(int(a), int(b)) for a, b in zip(e_off[:-1], e_off[1:], strict=True)],
                         [(int(a), int(b)) for a, b in zip(n_off[:-1], n_off[1:], strict=True)])
+
 
 GEOMETRY_MARGIN = 0.1
 """Between ply–ply geometry updates, elements up to this share of the contact distance

@@ -1,12 +1,12 @@
 """The forming stage: the tools' and the plies' contact and the force-controlled blank
 holder, between the internal forces and the update (a solver Stage).
 
-The stage holds what is fixed (the contacts' data, penalties, the platen's mass) and the
+The stage holds what is fixed (the contacts' data and penalties) and the
 work arrays of a step; what changes lives in the State's parts (``initial_state``): one
 ToolContactState per tool (its pose along its direction and its contact history), one
 PlyPlyState per ply–ply pass, and ``press`` (PressState: the blank holder's account). The
 tools move as the Control (drapesim.control.ToolControl) says: the punch along its
-prescribed travel, the blank holder under its force schedule.
+prescribed travel, the blank holder under its force schedule, with its mass.
 """
 
 from __future__ import annotations
@@ -52,7 +52,6 @@ class FormingStage:
     punch: ToolContact
     lower: ToolContact
     upper: ToolContact
-    platen_mass_kg: float
     contact_offset_m: float
     alpha: float
     damping: float
@@ -64,12 +63,16 @@ class FormingStage:
     implicit_sweeps: int = 1
     """Gauss–Seidel sweeps over the implicit normal contacts per step (implicit_sweeps
     picks it from the configuration)."""
-    _damping_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    """Flange damping force per node [n, 3] (N) of the current step (sized in build)."""
     areal_density: bool = False
     """The compaction follows the areal density (config tools.compaction_areal_density):
     node J computed at every step, shared with the tools, and the in-plane forces of
     the energy's J-dependence applied (switched on by use_areal_density)."""
+
+    def __post_init__(self):
+        self._pairs = [(plyply_name(k), pair) for k, pair in enumerate(self.ply_pairs)]
+        """(part name, PlyPlyContact) of each ply–ply pass."""
+        self._damping_force = np.zeros((self.punch.node_count, 3))
+        """Flange damping force per node [n, 3] (N) of the current step."""
 
     def use_areal_density(self, element_count: int, node_area_m2: np.ndarray) -> None:
         """Switch the areal-density coupling on and size its per-step arrays: the node
@@ -92,21 +95,18 @@ class FormingStage:
         """The stage's parts of the State before the first step (the tools where they
         were built, no contact)."""
         parts = {name: contact.initial_state() for name, contact in self.tool_contacts()}
-        for k, pair in enumerate(self.ply_pairs):
-            parts[plyply_name(k)] = pair.initial_state()
+        for name, pair in self._pairs:
+            parts[name] = pair.initial_state()
         parts["press"] = PressState()
         return parts
+
+    def plyply_contacts(self):
+        """(part name, PlyPlyContact) of each ply–ply pass."""
+        return self._pairs
 
     def tool_contacts(self):
         """(part name, ToolContact) of the three tools."""
         return zip(TOOLS, (self.punch, self.lower, self.upper), strict=True)
-
-    def contact_parts(self, state):
-        """(part name, contact, its state) of every contact: tools, then ply pairs."""
-        for name, contact in self.tool_contacts():
-            yield name, contact, state.parts[name]
-        for k, pair in enumerate(self.ply_pairs):
-            yield plyply_name(k), pair, state.parts[plyply_name(k)]
 
     @staticmethod
     def punch_force_N(state) -> float:
@@ -121,7 +121,7 @@ class FormingStage:
     def friction_dissipation_J(self, state) -> float:
         p = state.parts
         return (p["punch"].friction_J() + p["lower"].friction_J() + p["upper"].friction_J()
-                + sum(p[plyply_name(k)].friction_J() for k in range(len(self.ply_pairs))))
+                + sum(p[name].friction_J() for name, _ in self._pairs))
 
     # -- the step -----------------------------------------------------------------------
     def apply_forces(self, model, state, control, dt: float) -> None:
@@ -162,9 +162,9 @@ class FormingStage:
     def apply_plyply(self, model, state, dt: float) -> None:
         """Contact between neighbouring plies (both ways)."""
         alpha = self.alpha if self.plyply_alpha is None else self.plyply_alpha
-        for k, pair in enumerate(self.ply_pairs):
-            pair.apply(model, state, state.parts[plyply_name(k)], dt,
-                       2.0 * self.contact_offset_m, alpha, self.damping, self.stick_alpha)
+        for name, pair in self._pairs:
+            pair.apply(model, state, state.parts[name], dt, 2.0 * self.contact_offset_m,
+                       alpha, self.damping, self.stick_alpha)
 
     def after_advance(self, model, state, control, dt: float) -> None:
         """The implicit contact corrections, then the blank holder moved under its
@@ -173,8 +173,8 @@ class FormingStage:
         upper_corrected = False
         for sweep in range(self.implicit_sweeps):
             # one contact after the other (Gauss–Seidel): each corrects what is left
-            for k, pair in enumerate(self.ply_pairs):
-                pair.correct(model, state, parts[plyply_name(k)], dt, sweep)
+            for name, pair in self._pairs:
+                pair.correct(model, state, parts[name], dt, sweep)
             self.punch.correct(model, state, parts["punch"], dt, sweep)
             self.lower.correct(model, state, parts["lower"], dt, sweep)
             upper_corrected = self.upper.correct(model, state, parts["upper"], dt, sweep)
@@ -183,7 +183,8 @@ class FormingStage:
             press.reaction_N = -float(np.sum(platen.force_along))
         t_n = state.time_s - dt
         f_bh = control.blank_holder_force_N(t_n)
-        v_new = platen.velocity_m_per_s + dt * (press.reaction_N - f_bh) / self.platen_mass_kg
+        mass = control.blank_holder.mass_kg
+        v_new = platen.velocity_m_per_s + dt * (press.reaction_N - f_bh) / mass
         press.bhf_work_J += -f_bh * 0.5 * (platen.velocity_m_per_s + v_new) * dt
         platen.velocity_m_per_s = v_new
         platen.offset_m += dt * v_new
@@ -198,8 +199,8 @@ class FormingStage:
         press, platen = p["press"], p["upper"]
         work = float(np.sum(p["punch"].tool_work)) + press.bhf_work_J
         held = (p["punch"].held_J() + p["lower"].held_J() + p["upper"].held_J()
-                + sum(p[plyply_name(k)].held_J() for k in range(len(self.ply_pairs)))
-                + 0.5 * self.platen_mass_kg * platen.velocity_m_per_s**2
+                + sum(p[name].held_J() for name, _ in self._pairs)
+                + 0.5 * control.blank_holder.mass_kg * platen.velocity_m_per_s**2
                 + press.flange_damping_loss_J)
         return work, held
 

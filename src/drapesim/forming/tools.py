@@ -12,13 +12,9 @@ from drapesim.contact.shapes import HemisphericalPunch, HoledPlaten, Pose, Tool
 
 
 def hole_of(config: FormConfig) -> tuple[float, float]:
-    """(radius, edge radius) of the blank-holder hole [m]: the die's of [[tool]] where it
-    is a holed platen, else [tools]' (which also stands for a die of another shape in
-    the statistics "inside the hole" and the maps' outline)."""
-    entry = next((e for e in config.tool if e.role == "die"), None)
-    if entry is not None and entry.shape == "holed_platen":
-        return 0.5 * entry.hole_diameter_mm * 1e-3, entry.edge_radius_mm * 1e-3
-    return 0.5 * config.tools.hole_diameter_mm * 1e-3, config.tools.hole_edge_radius_mm * 1e-3
+    """(radius, edge radius) of the blank-holder hole [m] (FormConfig.hole_mm)."""
+    diameter_mm, edge_mm = config.hole_mm()
+    return 0.5 * diameter_mm * 1e-3, edge_mm * 1e-3
 
 
 def tool_shape(entry, facing: int = 1):

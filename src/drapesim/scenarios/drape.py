@@ -35,9 +35,7 @@ def net_spacing_mm(config: FormConfig) -> tuple[float, int]:
     """(spacing in mm, cells per side of the net, even): the net spans the blank's side,
     or for a polygonal outline the square round the press axis that holds it."""
     wanted = min(GSA_SPACING_MM, config.mesh.element_size_mm)
-    side = config.blank.size_mm
-    if config.blank.outline_mm is not None:
-        side = 2.0 * max(max(abs(x), abs(y)) for x, y in config.blank.outline())
+    side = 2.0 * max(max(abs(x), abs(y)) for x, y in config.blank.outline())
     cells = max(2, 2 * int(round(side / (2.0 * wanted))))
     return side / cells, cells
 

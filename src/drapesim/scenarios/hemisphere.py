@@ -213,16 +213,24 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     harness.complete()
     return summary
 
-def restore_state(solver, su: FormingSetup, arrays: dict, meta: dict) -> None:
-    """Put a checkpoint's State (the membrane's and the stage's parts: contact history,
-    tool poses, the platen's account) into a freshly built run, of today's layout or of
-    the one before the State held the stage's parts (no checks: _restore checks the
-    checkpoint first; benchmarks use it to time a formed state)."""
+
+def _state_layout(arrays: dict, meta: dict) -> tuple[dict, dict]:
+    """A checkpoint's (arrays, solver numbers) in today's layout: as written, or
+    converted from the one before the State held the stage's parts (forming.stage.
+    legacy_parts)."""
     scalars = meta["solver"]
     if "stage" in meta and "parts" not in scalars:
         arrays, parts = legacy_parts(arrays, meta["stage"])
         scalars = {**scalars, "parts": parts}
-    solver.restore(arrays, scalars)
+    return arrays, scalars
+
+
+def restore_state(solver, arrays: dict, meta: dict) -> None:
+    """Put a checkpoint's State (the membrane's and the stage's parts: contact history,
+    tool poses, the platen's account) into a freshly built solver, of today's layout or
+    of the earlier one (no checks: _restore checks the checkpoint first; benchmarks use
+    it to time a formed state)."""
+    solver.restore(*_state_layout(arrays, meta))
 
 
 def _restore(out, solver, su: FormingSetup, recorder: Recorder, arrays, meta,
@@ -230,7 +238,6 @@ def _restore(out, solver, su: FormingSetup, recorder: Recorder, arrays, meta,
     """Put a checkpoint back into a freshly built run (same config and material)."""
     from drapesim.checkpoint import CHECKPOINT_NAME, require
     from drapesim.control import check_same_control
-    from drapesim.solver import energies_from_array
 
     path = out / CHECKPOINT_NAME
     m = su.model
@@ -240,14 +247,13 @@ def _restore(out, solver, su: FormingSetup, recorder: Recorder, arrays, meta,
                          f"({meta.get('elements')} elements, {meta.get('n_steps')} steps; "
                          f"rebuilt: {m.element_count}, {n_steps})", path=path)
     check_same_control(solver.control, meta.get("control"), path)
+    arrays, scalars = _state_layout(arrays, meta)
     require(arrays, [f"state.{n}" for n in solver.STATE_ARRAYS] + ["stats.energies",
                                                                    "recorder.rows"],
             "solver", path)
-    layout = arrays if "stage" not in meta else legacy_parts(arrays, meta["stage"])[0]
-    require(layout, solver.part_array_names(), "contact", path)
-    restore_state(solver, su, arrays, meta)
-    energies = energies_from_array(arrays["stats.energies"])
-    solver.stats.energies = energies
+    require(arrays, solver.part_array_names(), "contact", path)
+    solver.restore(arrays, scalars)
+    energies = solver.stats.energies  # (restored with the solver's state)
     rows = arrays["recorder.rows"]
     if rows.shape[0] != len(energies):
         raise InputError("damaged checkpoint (histories of different lengths)", path=path)
