@@ -347,6 +347,11 @@ def picture_frame(
         "--yarn-modulus-factor", help="Yarn stiffness scaling: the yarns' tensile "
         "stiffness taken this many times (in [κ, 1]; the compressive and hourglass "
         "stiffnesses kept), a step 1/√factor longer (1: the plain explicit scheme).")] = 1.0,
+    mass_step_factor: Annotated[float, typer.Option(
+        "--mass-step-factor", help="Selective mass scaling: mass added to the relative "
+        "motion of neighbours along the mesh lines, so that the step is this many times "
+        "longer while every uniform motion keeps its inertia (1: lumped masses, the plain "
+        "explicit scheme).")] = 1.0,
     threads: Annotated[int | None, typer.Option("--threads", help="Numba threads.")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     checkpoint_every_min: Annotated[float, typer.Option(
@@ -377,7 +382,7 @@ def picture_frame(
             ("--direction", direction), ("--material", material),
             ("--element-size", element_size), ("--max-displacement", max_displacement),
             ("--ramp-rate", ramp_rate)) if value is not None]
-        if given or unload_to or yarn_modulus_factor != 1.0:
+        if given or unload_to or yarn_modulus_factor != 1.0 or mass_step_factor != 1.0:
             raise InputError("--resume continues a test with its own options and material; "
                              f"drop {', '.join(given) or 'the other options'}")
         if overwrite:
@@ -401,6 +406,9 @@ def picture_frame(
                 raise InputError(f"--element-size must be positive (got {element_size:g})")
             # before the output folder is touched (the model checks it again when built)
             check_yarn_modulus_factor(fabric, yarn_modulus_factor, "--yarn-modulus-factor")
+            if not 1.0 <= mass_step_factor <= 100.0:
+                raise InputError("--mass-step-factor must lie in [1, 100] (1: lumped "
+                                 f"masses; got {mass_step_factor:g})")
             elements = pf.element_count_bound(element_size)
             check_memory(elements, element_size, force=force)
             with owned_out_dir(out, command="picture-frame", results=PICTURE_FRAME_RESULTS,
@@ -410,7 +418,8 @@ def picture_frame(
                                  max_displacement_mm_=max_displacement,
                                  ramp_rate_per_s=ramp_rate, unload_fraction=unload_to,
                                  progress=progress, every_min=checkpoint_every_min,
-                                 yarn_modulus_factor=yarn_modulus_factor)
+                                 yarn_modulus_factor=yarn_modulus_factor,
+                                 selective_mass_step_factor=mass_step_factor)
     except SimulationUnstable as exc:
         _report_unstable(exc, out)
     except RunInterrupted as exc:
@@ -450,8 +459,10 @@ def _report_unstable(exc, out: Path | None = None) -> None:
             _err.print(f"  {label}: {text}", markup=False)
     last = getattr(exc, "last_good", None)
     if last is not None and last["step"] >= 0:
-        _err.print(f"  last good state: step {last['step']} (punch {last['punch_mm']:.2f} "
-                   "mm)", markup=False)
+        # (the picture frame's last good state has no punch: it says its time)
+        at = (f"punch {last['punch_mm']:.2f} mm" if "punch_mm" in last
+              else f"t = {last['time_s'] * 1e3:.4g} ms")
+        _err.print(f"  last good state: step {last['step']} ({at})", markup=False)
     kept = getattr(exc, "kept", None)
     if kept:
         _err.print(f"  kept: {', '.join(kept)}", markup=False)

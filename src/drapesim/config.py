@@ -352,6 +352,12 @@ class NumericsSection(_Strict):
         "fabric through its compaction law (since 2026-12-16; within 0.5° of the plain "
         "scheme at 10 and 5 mm in half the time), 1 with the stiff penalty, which the "
         "scaled scheme does not support; docs/decisions.md")
+    selective_mass_step_factor: float = Field(
+        default=1.0, ge=1.0, le=100.0, description="selective mass scaling: mass added "
+        "to the relative motion of neighbouring nodes along the mesh lines (the inertia "
+        "of any uniform motion stays the lumped masses'), so that the stable step grows "
+        "by this factor; 1 is off (lumped masses). Needs the tools to press the fabric "
+        "through its compaction law, like the yarn stiffness scaling; docs/decisions.md")
     implicit_contact_sweeps: int | None = Field(
         default=None, ge=1, le=20, description="with yarn stiffness scaling: Gauss–Seidel "
         "sweeps per step over the contacts whose normal penalty is taken implicitly "

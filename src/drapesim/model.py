@@ -160,6 +160,17 @@ class Model:
     ply_fabrics: tuple = ()
     """The material of each ply where they are not all ``fabric`` (empty: ``fabric``
     for all)."""
+    selective_mass: object = None
+    """drapesim.massmatrix.SelectiveMass where selective mass scaling lengthens the step
+    (the update then solves with its mass matrix), else None (lumped masses)."""
+
+    @property
+    def long_step(self) -> bool:
+        """Whether the run's step is longer than the plain explicit one (yarn stiffness
+        scaling or selective mass scaling): the contact penalties are then taken at the
+        plain step and made implicit."""
+        return ((self.yarn_modulus_factor != 1.0 or self.selective_mass is not None)
+                and self.reference_time_step_s > 0.0)
 
     def __post_init__(self):
         # immutable to the last element: the time loop, the stages and the output only
@@ -250,7 +261,8 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
                 bulk_viscosity: float = DEFAULT_BULK_VISCOSITY,
                 hourglass_out_of_plane: float = 0.0,
                 target_time_step_s: float | None = None,
-                yarn_modulus_factor: float = 1.0) -> Model:
+                yarn_modulus_factor: float = 1.0,
+                selective_mass_step_factor: float = 1.0) -> Model:
     """Assemble plies into one Model.
 
     Parameters
@@ -269,6 +281,10 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         [κ, 1], κ the material's compression ratio), the compressive stiffness κ·E·t
         and the hourglass stiffness unchanged. The stable step, set by the tension
         wave, grows by 1/√f. 1: the material as it is (the plain explicit reference).
+    selective_mass_step_factor
+        g ≥ 1: selective mass scaling along the mesh lines (drapesim.massmatrix) that
+        lengthens the stable step by g, the lumped inertia of any uniform motion kept.
+        1: lumped masses.
     """
     if not 0.0 < safety <= 10.0:
         # above 1 the step exceeds the stability estimate: allowed (to study or
@@ -325,7 +341,23 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
     if target_time_step_s is not None:
         time_step = min(time_step, target_time_step_s)
     reference_step = time_step
-    if yarn_modulus_factor != 1.0:
+    selective = None
+    if selective_mass_step_factor != 1.0:
+        if not selective_mass_step_factor > 1.0:
+            raise InputError("the selective mass scaling's step factor must be ≥ 1 (got "
+                             f"{selective_mass_step_factor:g}; 1 for lumped masses)",
+                             field="numerics.selective_mass_step_factor")
+        from drapesim.massmatrix import SMS_STEP_EFFICIENCY, SelectiveMass
+        selective = SelectiveMass.build(elem_nodes, node_mass, node_free,
+                                        selective_mass_step_factor)
+        time_step = float(safety * crit.min() * selective_mass_step_factor
+                          * SMS_STEP_EFFICIENCY)
+        # the highest modes are g² times heavier: g times the viscosity keeps their
+        # damping ratio (and so the damped stability factor) that of the lumped masses
+        viscosity = viscosity * selective_mass_step_factor
+        if target_time_step_s is not None:
+            time_step = min(time_step, target_time_step_s)
+    if yarn_modulus_factor != 1.0 or selective is not None:
         # the same model (masses included) with the material's E·t
         crit_true = damping_factor * np.sqrt(scale) * element_critical_steps(
             geom, yarn_w, hg_k, tension, rho)
@@ -347,4 +379,5 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         ply_count=len(meshes), yarn_modulus_factor=float(yarn_modulus_factor),
         reference_time_step_s=reference_step,
         ply_fabrics=(tuple(fabrics) if any(f is not fabric for f in fabrics) else ()),
+        selective_mass=selective,
     )

@@ -33,6 +33,7 @@ from drapesim.kernels.quality import (
     first_non_finite_node,
 )
 from drapesim.model import Model
+from drapesim.part import copy_into  # noqa: F401 (re-exported: drapesim.solver.copy_into)
 from drapesim.state import ElementFields, State
 
 
@@ -325,6 +326,8 @@ class ExplicitSolver:
     # -- stages -------------------------------------------------------------------------
     def internal_forces(self) -> None:
         s, m = self.state, self.model
+        if s.mass_matrix is not None:  # rebuilt every few steps (massmatrix)
+            s.mass_matrix.prepare(s.step, s.node_x)
         for rows, law, corner_force in self._membrane_calls:
             membrane_corner_forces(s.node_x, s.node_v, *rows, self.dt,
                                    m.hourglass_out_of_plane, *law, corner_force)
@@ -356,9 +359,15 @@ class ExplicitSolver:
 
     def advance(self) -> None:
         m, s, dt = self.model, self.state, self.dt
-        gather_and_advance(s.corner_force, m.node_corner_ptr, m.node_corner_index,
-                           s.node_ext_force, m.node_mass, m.node_free, s.node_force,
-                           s.node_x, s.node_v, s.node_ext_work, dt)
+        if s.mass_matrix is not None:
+            # (built at the step's start positions in internal_forces)
+            s.mass_matrix.advance(s.corner_force, m.node_corner_ptr, m.node_corner_index,
+                                  s.node_ext_force, m.node_free, s.node_force, s.node_x,
+                                  s.node_v, s.node_ext_work, dt)
+        else:
+            gather_and_advance(s.corner_force, m.node_corner_ptr, m.node_corner_index,
+                               s.node_ext_force, m.node_mass, m.node_free, s.node_force,
+                               s.node_x, s.node_v, s.node_ext_work, dt)
         self.control.fill_affine(s.time_s + dt, self._affine)
         s.external_work_J += advance_affine(self._nodes, self._ref, self._centre,
                                             self._affine, s.node_force, s.node_x, s.node_v,
@@ -415,8 +424,7 @@ class ExplicitSolver:
         external = 0.5 * (work_before + s.external_work_J)
         sample = EnergySample(
             time_s=t_n, external_J=external,
-            kinetic_J=float(kinetic_energy(self.model.node_mass, self.model.node_free,
-                                           s.scratch_v, s.node_v)),
+            kinetic_J=self.kinetic_J(s.scratch_v, s.node_v),
             stored_J=float(np.sum(self.fields.stored_J)),
             hourglass_J=float(np.sum(self.fields.hourglass_J)),
             scaled_tension_excess_J=((1.0 - self.model.yarn_modulus_factor)
@@ -433,6 +441,14 @@ class ExplicitSolver:
         if self.on_output is not None:
             self.on_output(self, self.fields)
         return sample
+
+    def kinetic_J(self, v_old: np.ndarray, v_new: np.ndarray) -> float:
+        """Kinetic energy [J] at the mean of two half-step velocities, with the model's
+        mass matrix (lumped, or the selective mass scaling's)."""
+        m, s = self.model, self.state
+        if s.mass_matrix is not None:
+            return s.mass_matrix.kinetic_energy(m.node_free, v_old, v_new)
+        return float(kinetic_energy(m.node_mass, m.node_free, v_old, v_new))
 
     def _keep_last_good(self, t_n: float) -> None:
         """Copy the positions (at t_n) and fields that just passed the checks."""
@@ -632,15 +648,6 @@ class ExplicitSolver:
         self.stats.energies = energies_from_array(arrays["stats.energies"])
         self.stats.loop_wall_s = float(scalars["loop_wall_s"])
         self.stats.wall_s = float(scalars["wall_s"])
-
-
-def copy_into(target: np.ndarray, value: np.ndarray, name: str) -> None:
-    """Copy a checkpointed array into its preallocated place (shape and type checked)."""
-    value = np.asarray(value)
-    if value.shape != target.shape or value.dtype != target.dtype:
-        raise InputError(f"checkpoint array '{name}' has shape {value.shape} "
-                         f"({value.dtype}), expected {target.shape} ({target.dtype})")
-    np.copyto(target, value)
 
 
 PLAIN_PROGRESS_EVERY_S = 60.0

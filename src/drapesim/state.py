@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
 
 import numpy as np
 
 from drapesim.model import Model
+from drapesim.part import Part  # noqa: F401  (the stages' parts subclass it from here)
 
 
 @dataclass
@@ -41,6 +41,9 @@ class State:
     """Copy of the velocities before an output step [m/s], shape [n, 3]."""
     scratch_x: np.ndarray = field(default=None)
     """Copy of the positions at an output step's start [m], shape [n, 3]."""
+    mass_matrix: object = None
+    """With selective mass scaling: the coupled mass matrix (massmatrix.CoupledMass),
+    also the State part "mass"; None with lumped masses."""
     parts: dict[str, Part] = field(default_factory=dict)
     """The stages' state by name (Stage.initial_state): contact history, tool poses and
     velocities, the force-controlled platen's account."""
@@ -54,53 +57,13 @@ class State:
                    corner_force=np.zeros((m, 4, 3)), elem_gamma_max=np.zeros(m),
                    elem_dissipation=np.zeros(m), elem_viscous_work=np.zeros(m),
                    elem_flag=np.zeros(m, dtype=np.int64),
-                   scratch_v=np.zeros((n, 3)), scratch_x=model.node_X.copy())
+                   scratch_v=np.zeros((n, 3)), scratch_x=model.node_X.copy(),
+                   mass_matrix=(model.selective_mass.workspace(model)
+                                if model.selective_mass is not None else None))
 
-
-class Part:
-    """A named piece of State that a stage owns: the arrays (ARRAYS) and numbers
-    (SCALARS) that carry from one step to the next, all checkpointed.
-
-    OPTIONAL names those that checkpoints of older versions lack (they keep their
-    initial value), LEGACY the names older checkpoints gave them. Work arrays that a
-    step rewrites before it reads them are not state: they belong to the stage.
-    """
-
-    ARRAYS: ClassVar[tuple[str, ...]] = ()
-    SCALARS: ClassVar[tuple[str, ...]] = ()
-    OPTIONAL: ClassVar[tuple[str, ...]] = ()
-    LEGACY: ClassVar[dict[str, str]] = {}
-
-    def checkpoint_data(self) -> tuple[dict[str, np.ndarray], dict[str, float | int]]:
-        """(arrays, scalars) by name."""
-        return ({a: getattr(self, a) for a in self.ARRAYS},
-                {n: getattr(self, n) for n in self.SCALARS})
-
-    def restore(self, arrays: dict[str, np.ndarray], scalars: dict, where: str) -> None:
-        """Put back what checkpoint_data() returned (the arrays' shapes and types
-        checked); ``where`` prefixes the names in messages."""
-        from drapesim.errors import InputError
-        from drapesim.solver import copy_into
-
-        def put_array(name, value, key):
-            copy_into(getattr(self, name), value, f"{where}.{key}")
-
-        def put_number(name, value, _key):
-            setattr(self, name, type(getattr(self, name))(value))
-
-        for names, source, put in ((self.ARRAYS, arrays, put_array),
-                                   (self.SCALARS, scalars, put_number)):
-            for name in names:
-                key = name if name in source else self.LEGACY.get(name)
-                if key in source:
-                    put(name, source[key], key)
-                elif name not in self.OPTIONAL:
-                    raise InputError(f"checkpoint lacks {where}.{name} (written by "
-                                     "another kind of run?)")
-        self.after_restore()
-
-    def after_restore(self) -> None:
-        """Invalidate what is derived from the state (caches); nothing by default."""
+    def __post_init__(self):
+        if self.mass_matrix is not None:  # checkpointed with the stages' parts
+            self.parts["mass"] = self.mass_matrix
 
 
 @dataclass

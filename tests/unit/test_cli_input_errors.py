@@ -96,3 +96,25 @@ def test_output_cut_short_by_a_closed_pipe_prints_no_traceback():
     err = proc.stderr.read().decode()
     proc.wait(timeout=60)
     assert "Traceback" not in err
+
+
+def test_a_picture_frame_instability_is_reported_without_a_punch(capsys, tmp_path):
+    # the picture frame's last good state has a time and no punch travel: the report
+    # says its time (it raised a KeyError, a traceback, before)
+    from types import SimpleNamespace
+
+    import typer
+
+    from drapesim import cli
+
+    exc = SimpleNamespace(step=129, time_s=2.24e-4, problem="energy is being created",
+                          where="fastest at node 1788", cause="the time step exceeds it",
+                          remedy="lower the safety", last_good={"step": 100,
+                                                                "time_s": 1.5e-4},
+                          kept=["last_good.vtu", "checkpoint.npz"])
+    with pytest.raises(typer.Exit) as stop:
+        cli._report_unstable(exc, tmp_path)
+    assert stop.value.exit_code == 3
+    err = capsys.readouterr().err
+    assert "last good state: step 100 (t = 0.15 ms)" in err
+    assert "punch" not in err

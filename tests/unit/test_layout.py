@@ -22,6 +22,10 @@ FORBIDDEN = {
               "api"),
     "solver": ("forming", "scenarios", "contact", "cli", "api", "sweep"),
     "post": ("scenarios", "forming", "solver", "cli", "api", "sweep"),
+    "massmatrix": ("forming", "scenarios", "contact", "control", "solver", "state",
+                   "model", "cli", "api"),
+    "part": ("forming", "scenarios", "contact", "control", "solver", "state", "model",
+             "massmatrix", "cli", "api"),
 }
 
 

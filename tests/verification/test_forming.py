@@ -7,6 +7,7 @@ the suite stays short; docs/validation.md records the reference-case studies.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numba
 import numpy as np
@@ -84,23 +85,28 @@ def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor):
     assert solver.stats.energies[-1].balance_error_percent < final
 
 
-@pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])
-def test_two_ply_forming_identical_with_one_and_two_threads(yarn_modulus_factor):
+@pytest.mark.parametrize("numerics", [{"yarn_modulus_factor": 1.0},
+                                      {"yarn_modulus_factor": 0.1},
+                                      {"selective_mass_step_factor": 5.0}],
+                         ids=["plain", "yarn-scaling", "selective-mass"])
+def test_two_ply_forming_identical_with_one_and_two_threads(numerics):
     # the ply–ply reactions of many slaves meet at the same master nodes: summed per node
     # in slave order, the result must not depend on the thread count (with the yarn
-    # stiffness scaling the implicit contact's impulses as well)
+    # stiffness scaling the implicit contact's impulses as well, with the selective mass
+    # scaling its line solves)
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two threads")
     cfg = FormConfig.model_validate({
         "mesh": {"element_size_mm": 10.0}, "blank": {"plies": 2},
         "process": {"punch_stroke_mm": 10.0, "frames_mm": [10.0], "punch_time_ms": 3.0},
-        "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
+        "numerics": numerics})
     results = []
     for threads in (1, 2):
         numba.set_num_threads(threads)
         su = hs.build(cfg, load_material("fcim359"))
         solver = su.solver(output_every=10**9)
-        for _ in range(3000):
+        # (3000 plain steps: the same simulated time, 2.3 ms, with a longer step)
+        for _ in range(int(3000 * su.model.reference_time_step_s / solver.dt)):
             solver.step()
         results.append((solver.state.node_x.copy(),
                         [solver.state.parts[f"plyply{k}"].normal_force.copy()
@@ -163,12 +169,14 @@ def test_ncf_shows_the_stitch_asymmetry(woven_run):
     assert abs(abs(w.min()) - w.max()) < 1.0
 
 
-def _two_ply_shear(yarn_modulus_factor, stroke_mm=20.0):
+@functools.cache  # the plain run serves two tests
+def _two_ply_shear(yarn_modulus_factor, stroke_mm=20.0, selective_mass_step_factor=1.0):
     cfg = FormConfig.model_validate({
         "mesh": {"element_size_mm": 20.0}, "blank": {"plies": 2},
         "process": {"punch_stroke_mm": stroke_mm, "frames_mm": [stroke_mm],
                     "punch_time_ms": 60.0},
-        "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
+        "numerics": {"yarn_modulus_factor": yarn_modulus_factor,
+                     "selective_mass_step_factor": selective_mass_step_factor}})
     su = hs.build(cfg, load_material("fcim359"))
     solver = su.solver(output_every=500)
     stats = solver.run(progress=False)
@@ -192,5 +200,22 @@ def test_yarn_stiffness_scaling_keeps_the_forming_answer():
     # the implicit step's own dissipation is not booked (docs/decisions.md): in this
     # fast punch (60 ms) it shows as up to 1.8 % of balance error mid-run (the plain
     # scheme: 0.03 %), 0.5 % at the end; the 250 ms reference case at 10 mm: 0.06 %
+    balance = [e.balance_error_percent for e in stats.energies]
+    assert max(balance[20:]) < 2.5 and balance[-1] < 1.0
+
+
+def test_selective_mass_scaling_keeps_the_forming_answer():
+    # mass on the in-plane relative motion along the mesh lines, g = 3: the step 2.76
+    # times longer, the shear field and the punch force those of the plain explicit
+    # scheme (here 0.7 % in force; g = 5 gives −13 % in this fast, coarse case, where
+    # the heavier mesh-scale motions come near the punch's time scale, and −5.5 % at
+    # 50 mm in the 10 mm reference case: docs/decisions.md)
+    plain, force, dt, _, _ = _two_ply_shear(1.0)
+    sms, force_s, dt_s, stats, ref_dt = _two_ply_shear(1.0, selective_mass_step_factor=3.0)
+    assert 2.7 < dt_s / dt < 3.0
+    assert ref_dt == pytest.approx(dt, rel=1e-12)
+    assert np.abs(plain).max() > 10.0, "the plies shear"
+    assert np.abs(sms - plain).max() < 1.0
+    assert force_s == pytest.approx(force, rel=0.05)
     balance = [e.balance_error_percent for e in stats.energies]
     assert max(balance[20:]) < 2.5 and balance[-1] < 1.0

@@ -126,3 +126,25 @@ def test_yarn_stiffness_scaling_gives_back_the_law_in_a_third_of_the_steps(frame
     assert scaled["kinetic_to_internal_max_percent"] < 1.0
     assert scaled["energy_balance_error_percent"] < 1.0
     assert 0.3 < scaled["steps"] / plain["steps"] < 0.36
+
+
+def test_selective_mass_scaling_gives_back_the_law_in_a_quarter_of_the_steps(frame_run,
+                                                                              tmp_path):
+    # the added mass acts on the relative motion of neighbours only: the frame's
+    # motion keeps its inertia (the same ramp rate), the law comes back as in the plain
+    # scheme (2.5 mm: RMSE 0.71 % against 0.61 %), the step 4.4 times longer; the
+    # heavier mesh-scale motions hold a little more kinetic energy (2.5 mm: 1.25 %
+    # against 0.7 % of the internal energy: docs/decisions.md)
+    direction, plain, _ = frame_run
+    if direction != "positive":
+        pytest.skip("one direction is enough (the positive one has the stitch)")
+    sms = pf.run(load_material("fcim359"), "positive", tmp_path / "sms",
+                 element_size_mm=ELEMENT_SIZE_MM, progress=False,
+                 selective_mass_step_factor=5.0)
+    assert sms["selective_mass_step_factor"] == 5.0
+    assert sms["ramp_rate_per_s"] == plain["ramp_rate_per_s"]
+    assert sms["rmse_percent"] <= 2.0
+    assert abs(sms["rmse_percent"] - plain["rmse_percent"]) < 0.5
+    assert sms["kinetic_to_internal_max_percent"] < 2.0
+    assert sms["energy_balance_error_percent"] < 1.0
+    assert 0.2 < sms["steps"] / plain["steps"] < 0.25

@@ -200,14 +200,14 @@ class PlyPlyContact:
                              part.entry_slot, part.entry_weight, slave_force, slot_force,
                              node_out)
 
-    def correct(self, model, state, part: PlyPlyState, dt: float, sweep: int = 0) -> None:
+    def correct(self, model, state, part: PlyPlyState, dt: float, sweep: int = 0) -> bool:
         """After the update: the normal penalty made implicit where it is stiffer than
         the step allows explicitly (kernels.plyply.plyply_implicit_impulses); nothing in
         the plain explicit scheme. ``sweep`` 0 starts the step's correction, later
-        sweeps refine it."""
+        sweeps refine it. True if it corrected."""
         penalty_dt = penalty_time_step_s(model, dt)
         if not penalty_dt < dt:
-            return
+            return False
         if sweep == 0:
             self.slot_lambda[:] = 0.0
         plyply_implicit_impulses(self.slave_nodes, self.master_elem_nodes, state.node_x,
@@ -219,3 +219,4 @@ class PlyPlyContact:
         self._scatter(part, self.slave_impulse, self.slot_impulse, self.node_impulse)
         apply_impulses(self.node_impulse, model.node_mass, model.node_free, dt, state.node_x,
                        state.node_v)
+        return True

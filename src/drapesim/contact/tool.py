@@ -43,9 +43,9 @@ ply–ply damper on the same node pass the damper's own explicit limit of 2)."""
 
 def penalty_time_step_s(model, dt: float) -> float:
     """The step the contact penalties k = α·m/Δt² are taken at [s]: the plain explicit
-    step of the model (Model.reference_time_step_s) when the yarn stiffness scaling
-    lengthens the run's step ``dt``, else ``dt`` itself."""
-    if model.yarn_modulus_factor != 1.0 and model.reference_time_step_s > 0.0:
+    step of the model (Model.reference_time_step_s) when the yarn stiffness scaling or
+    the selective mass scaling lengthens the run's step ``dt``, else ``dt`` itself."""
+    if model.long_step:
         return min(model.reference_time_step_s, dt)
     return dt
 

@@ -75,7 +75,8 @@ def resolved_config(config: FormConfig, fabric: Fabric) -> FormConfig:
     factor = yarn_modulus_factor(config, fabric)
     if config.numerics.yarn_modulus_factor is None:
         computed["numerics.yarn_modulus_factor"] = factor
-    if config.numerics.implicit_contact_sweeps is None and factor != 1.0:
+    if config.numerics.implicit_contact_sweeps is None and (
+            factor != 1.0 or config.numerics.selective_mass_step_factor != 1.0):
         # (the plain scheme has no implicit contact: nothing to write)
         computed["numerics.implicit_contact_sweeps"] = implicit_sweeps(config.numerics,
                                                                        factor)
@@ -90,6 +91,7 @@ LEGACY_DEFAULTS = {
     ("numerics", "contact_geometry_every"): lambda raw: 1,
     ("numerics", "implicit_contact_sweeps"): lambda raw: 1,
     ("numerics", "yarn_modulus_factor"): lambda raw: 1.0,
+    ("numerics", "selective_mass_step_factor"): lambda raw: 1.0,
 }
 """What runs used before config.toml named these keys: a resolved config.toml without
 one resumes with this value, not with today's default."""

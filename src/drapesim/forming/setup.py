@@ -162,7 +162,8 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                         safety=num.time_step_safety, bulk_viscosity=num.bulk_viscosity,
                         hourglass_out_of_plane=num.hourglass_out_of_plane,
                         target_time_step_s=target,
-                        yarn_modulus_factor=factor)
+                        yarn_modulus_factor=factor,
+                        selective_mass_step_factor=selective_mass_factor(config, fabric))
     n = model.node_count
     # the punch's lowest point starts on the top ply (for the hemisphere: its apex)
     punch = Tool(punch_shape, Pose((punch_xy_m[0], punch_xy_m[1],
@@ -252,19 +253,43 @@ DEFAULT_YARN_MODULUS_FACTOR = 0.1
 def yarn_modulus_factor(config: FormConfig, fabric: Fabric) -> float:
     """The run's yarn modulus factor: the configured one, else DEFAULT_YARN_MODULUS_FACTOR
     where the tools press the fabric through its compaction law and 1 (the plain
-    explicit scheme) with the stiff penalty. A factor below 1 with the stiff penalty is
-    refused: its implicit correction has no rule for contacts that close within a step,
-    and a clamped stack then chatters apart (balance errors past 100 % at 10 mm)."""
+    explicit scheme) with the stiff penalty or with selective mass scaling. A factor
+    below 1 with the stiff penalty is refused: its implicit correction has no rule for
+    contacts that close within a step, and a clamped stack then chatters apart (balance
+    errors past 100 % at 10 mm)."""
     compliant = config.tools.fabric_compaction and fabric.compaction is not None
     factor = config.numerics.yarn_modulus_factor
+    selective = config.numerics.selective_mass_step_factor > 1.0
     if factor is None:
-        return DEFAULT_YARN_MODULUS_FACTOR if compliant else 1.0
+        # one way to lengthen the step at a time: with the selective mass scaling the
+        # yarns keep their stiffness
+        return DEFAULT_YARN_MODULUS_FACTOR if compliant and not selective else 1.0
+    if factor < 1.0 and selective:
+        raise InputError(f"a yarn modulus factor below 1 (got {factor:g}) and selective "
+                         "mass scaling lengthen the step in two ways at once, which has "
+                         "not been verified: use one (numerics.selective_mass_step_factor "
+                         "= 1, or yarn_modulus_factor = 1)",
+                         field="numerics.yarn_modulus_factor")
     if factor < 1.0 and not compliant:
         raise InputError(f"a yarn modulus factor below 1 (got {factor:g}) needs the tools "
                          "to press the fabric through its compaction law "
                          "(tools.fabric_compaction = true and a material with "
                          "[compaction]); with the stiff penalty set it to 1",
                          field="numerics.yarn_modulus_factor")
+    return factor
+
+
+def selective_mass_factor(config: FormConfig, fabric: Fabric) -> float:
+    """The run's selective mass scaling step factor (1: off); above 1 it needs the
+    compaction law, as a yarn modulus factor below 1 does (yarn_modulus_factor)."""
+    factor = config.numerics.selective_mass_step_factor
+    compliant = config.tools.fabric_compaction and fabric.compaction is not None
+    if factor > 1.0 and not compliant:
+        raise InputError(f"a selective mass step factor above 1 (got {factor:g}) needs "
+                         "the tools to press the fabric through its compaction law "
+                         "(tools.fabric_compaction = true and a material with "
+                         "[compaction]); with the stiff penalty set it to 1",
+                         field="numerics.selective_mass_step_factor")
     return factor
 
 

@@ -35,9 +35,13 @@ class PressState(Part):
     """The fabric's push on the platen along its direction at the last step [N]."""
     flange_damping_loss_J: float = 0.0
     """Energy the flange damping has dissipated so far [J]."""
+    mass_coupling_J: float = 0.0
+    """With selective mass scaling: the kinetic energy the implicit contact corrections
+    booked with lumped masses and the coupled masses did not give, ½·Jᵀ(D⁻¹ − M⁻¹)·J
+    summed over the corrections [J] (their impulses J are applied through M)."""
 
-    SCALARS = ("bhf_work_J", "reaction_N", "flange_damping_loss_J")
-    OPTIONAL = ("flange_damping_loss_J",)
+    SCALARS = ("bhf_work_J", "reaction_N", "flange_damping_loss_J", "mass_coupling_J")
+    OPTIONAL = ("flange_damping_loss_J", "mass_coupling_J")
     """Absent from checkpoints written before it existed (then 0)."""
 
 
@@ -73,6 +77,9 @@ class FormingStage:
         """(part name, PlyPlyContact) of each ply–ply pass."""
         self._damping_force = np.zeros((self.punch.node_count, 3))
         """Flange damping force per node [n, 3] (N) of the current step."""
+        self._v_before = np.zeros((self.punch.node_count, 3))
+        """With selective mass scaling: the velocities before a sweep of the contacts'
+        corrections [n, 3] (m/s), to apply its impulses through the coupled masses."""
 
     def use_areal_density(self, element_count: int, node_area_m2: np.ndarray) -> None:
         """Switch the areal-density coupling on and size its per-step arrays: the node
@@ -171,14 +178,22 @@ class FormingStage:
         force and the fabric's reaction to the end of the step."""
         parts = state.parts
         upper_corrected = False
+        coupled = state.mass_matrix
+        press = parts["press"]
         for sweep in range(self.implicit_sweeps):
+            if coupled is not None:
+                np.copyto(self._v_before, state.node_v)
             # one contact after the other (Gauss–Seidel): each corrects what is left
             for name, pair in self._pairs:
                 pair.correct(model, state, parts[name], dt, sweep)
             self.punch.correct(model, state, parts["punch"], dt, sweep)
             self.lower.correct(model, state, parts["lower"], dt, sweep)
             upper_corrected = self.upper.correct(model, state, parts["upper"], dt, sweep)
-        press, platen = parts["press"], parts["upper"]
+            if coupled is not None and upper_corrected:
+                # the sweep's impulses, found with the lumped masses, applied through M
+                press.mass_coupling_J += coupled.respread(
+                    model.node_free, self._v_before, state.node_v, state.node_x, dt)
+        platen = parts["upper"]
         if upper_corrected:  # the platen's reaction after the last sweep
             press.reaction_N = -float(np.sum(platen.force_along))
         t_n = state.time_s - dt
@@ -201,7 +216,7 @@ class FormingStage:
         held = (p["punch"].held_J() + p["lower"].held_J() + p["upper"].held_J()
                 + sum(p[name].held_J() for name, _ in self._pairs)
                 + 0.5 * control.blank_holder.mass_kg * platen.velocity_m_per_s**2
-                + press.flange_damping_loss_J)
+                + press.flange_damping_loss_J + press.mass_coupling_J)
         return work, held
 
 

@@ -5,6 +5,46 @@ from __future__ import annotations
 from numba import njit, prange
 
 
+@njit(cache=True, inline="always")
+def gather_node(flat_corner_force, node_corner_ptr, node_corner_index, n):
+    """The sum of node n's corner forces [N] (flat_corner_force [4m, 3]), in the fixed
+    order of its corner list."""
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    for k in range(node_corner_ptr[n], node_corner_ptr[n + 1]):
+        c = node_corner_index[k]
+        fx += flat_corner_force[c, 0]
+        fy += flat_corner_force[c, 1]
+        fz += flat_corner_force[c, 2]
+    return fx, fy, fz
+
+
+@njit(cache=True, inline="always")
+def advance_node(node_ext_force, node_x, node_v, node_ext_work, n, dvx, dvy, dvz, dt):
+    """Free node n's update by the velocity change Δv [m/s] of the step: v ← v + Δv,
+    x ← x + dt·v, and the work of its external force over the step,
+    f_ext·v̄·dt with v̄ the mean of the old and new half-step velocities, added to
+    node_ext_work [n] (J)."""
+    ex = node_ext_force[n, 0]
+    ey = node_ext_force[n, 1]
+    ez = node_ext_force[n, 2]
+    ox = node_v[n, 0]
+    oy = node_v[n, 1]
+    oz = node_v[n, 2]
+    vx = ox + dvx
+    vy = oy + dvy
+    vz = oz + dvz
+    if ex != 0.0 or ey != 0.0 or ez != 0.0:
+        node_ext_work[n] += 0.5 * dt * (ex * (ox + vx) + ey * (oy + vy) + ez * (oz + vz))
+    node_v[n, 0] = vx
+    node_v[n, 1] = vy
+    node_v[n, 2] = vz
+    node_x[n, 0] += dt * vx
+    node_x[n, 1] += dt * vy
+    node_x[n, 2] += dt * vz
+
+
 @njit(parallel=True, cache=True)
 def gather_and_advance(corner_force, node_corner_ptr, node_corner_index, node_ext_force,
                        node_mass, node_free, node_force, node_x, node_v, node_ext_work, dt):
@@ -17,37 +57,16 @@ def gather_and_advance(corner_force, node_corner_ptr, node_corner_index, node_ex
     """
     flat = corner_force.reshape(-1, 3)
     for n in prange(node_force.shape[0]):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        for k in range(node_corner_ptr[n], node_corner_ptr[n + 1]):
-            c = node_corner_index[k]
-            fx += flat[c, 0]
-            fy += flat[c, 1]
-            fz += flat[c, 2]
+        fx, fy, fz = gather_node(flat, node_corner_ptr, node_corner_index, n)
         node_force[n, 0] = fx
         node_force[n, 1] = fy
         node_force[n, 2] = fz
         if node_free[n]:
             inv = dt / node_mass[n]
-            ex = node_ext_force[n, 0]
-            ey = node_ext_force[n, 1]
-            ez = node_ext_force[n, 2]
-            ox = node_v[n, 0]
-            oy = node_v[n, 1]
-            oz = node_v[n, 2]
-            vx = ox + inv * (ex - fx)
-            vy = oy + inv * (ey - fy)
-            vz = oz + inv * (ez - fz)
-            if ex != 0.0 or ey != 0.0 or ez != 0.0:
-                node_ext_work[n] += 0.5 * dt * (ex * (ox + vx) + ey * (oy + vy)
-                                                + ez * (oz + vz))
-            node_v[n, 0] = vx
-            node_v[n, 1] = vy
-            node_v[n, 2] = vz
-            node_x[n, 0] += dt * vx
-            node_x[n, 1] += dt * vy
-            node_x[n, 2] += dt * vz
+            advance_node(node_ext_force, node_x, node_v, node_ext_work, n,
+                         inv * (node_ext_force[n, 0] - fx),
+                         inv * (node_ext_force[n, 1] - fy),
+                         inv * (node_ext_force[n, 2] - fz), dt)
 
 
 @njit(cache=True, inline="always")

@@ -37,6 +37,25 @@ def fastest_node(node_v, node_free):
     return best, math.sqrt(max(best_sq, 0.0))
 
 
+@njit(cache=True, inline="always")
+def edge_cross(node_x, a, b, c, d):
+    """(x_b − x_a) × (x_d − x_c) [m²] of nodes a, b, c, d."""
+    ux = node_x[b, 0] - node_x[a, 0]
+    uy = node_x[b, 1] - node_x[a, 1]
+    uz = node_x[b, 2] - node_x[a, 2]
+    vx = node_x[d, 0] - node_x[c, 0]
+    vy = node_x[d, 1] - node_x[c, 1]
+    vz = node_x[d, 2] - node_x[c, 2]
+    return (uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx)
+
+
+@njit(cache=True, inline="always")
+def diagonal_cross(node_x, elem_nodes, e):
+    """(x2 − x0) × (x3 − x1) of element e: its centre normal times twice its area [m²]."""
+    return edge_cross(node_x, elem_nodes[e, 0], elem_nodes[e, 2], elem_nodes[e, 1],
+                      elem_nodes[e, 3])
+
+
 @njit(parallel=True, cache=True)
 def element_corner_quality(node_x, elem_nodes, elem_area0, out):
     """Smallest corner Jacobian of each quad relative to its reference area, out [m].
@@ -48,19 +67,7 @@ def element_corner_quality(node_x, elem_nodes, elem_area0, out):
     a one-point membrane cannot recover from that.
     """
     for e in prange(elem_nodes.shape[0]):
-        i0 = elem_nodes[e, 0]
-        i2 = elem_nodes[e, 2]
-        i1 = elem_nodes[e, 1]
-        i3 = elem_nodes[e, 3]
-        d1x = node_x[i2, 0] - node_x[i0, 0]
-        d1y = node_x[i2, 1] - node_x[i0, 1]
-        d1z = node_x[i2, 2] - node_x[i0, 2]
-        d2x = node_x[i3, 0] - node_x[i1, 0]
-        d2y = node_x[i3, 1] - node_x[i1, 1]
-        d2z = node_x[i3, 2] - node_x[i1, 2]
-        nx = d1y * d2z - d1z * d2y
-        ny = d1z * d2x - d1x * d2z
-        nz = d1x * d2y - d1y * d2x
+        nx, ny, nz = diagonal_cross(node_x, elem_nodes, e)
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)
         if norm == 0.0:
             out[e] = 0.0
@@ -73,14 +80,8 @@ def element_corner_quality(node_x, elem_nodes, elem_area0, out):
             p = elem_nodes[e, a]
             q = elem_nodes[e, (a + 1) % 4]
             r = elem_nodes[e, (a + 3) % 4]
-            ax = node_x[q, 0] - node_x[p, 0]
-            ay = node_x[q, 1] - node_x[p, 1]
-            az = node_x[q, 2] - node_x[p, 2]
-            bx = node_x[r, 0] - node_x[p, 0]
-            by = node_x[r, 1] - node_x[p, 1]
-            bz = node_x[r, 2] - node_x[p, 2]
-            jac = ((ay * bz - az * by) * nx + (az * bx - ax * bz) * ny
-                   + (ax * by - ay * bx) * nz)
+            cx, cy, cz = edge_cross(node_x, p, q, p, r)
+            jac = cx * nx + cy * ny + cz * nz
             if jac < worst:
                 worst = jac
         out[e] = worst / elem_area0[e]

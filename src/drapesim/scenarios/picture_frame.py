@@ -219,7 +219,8 @@ def setup(fabric: Fabric, direction: str, *, element_size_mm: float = 1.0,
           fabric_length_mm: float = FABRIC_LENGTH_MM,
           unload_fraction: float = 0.0, hourglass_coefficient: float | None = None,
           safety: float | None = None, target_time_step_s: float | None = None,
-          yarn_modulus_factor: float = 1.0) -> PictureFrameSetup:
+          yarn_modulus_factor: float = 1.0,
+          selective_mass_step_factor: float = 1.0) -> PictureFrameSetup:
     if direction not in ("positive", "negative"):
         raise InputError(f"direction must be 'positive' or 'negative' (got '{direction}')")
     if not element_size_mm > 0:
@@ -241,7 +242,8 @@ def setup(fabric: Fabric, direction: str, *, element_size_mm: float = 1.0,
         kwargs["safety"] = safety
     model = build_model([mesh], fabric, prescribed_nodes=clamped,
                         target_time_step_s=target_time_step_s,
-                        yarn_modulus_factor=yarn_modulus_factor, **kwargs)
+                        yarn_modulus_factor=yarn_modulus_factor,
+                        selective_mass_step_factor=selective_mass_step_factor, **kwargs)
     L = frame_length_mm * 1e-3
     if ramp_rate_per_s is not None and not ramp_rate_per_s > 0:
         raise InputError("ramp rate must be positive")
@@ -484,6 +486,8 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
         "element_size_mm": su.element_size_mm,
         "elements": su.model.element_count,
         "yarn_modulus_factor": su.model.yarn_modulus_factor,
+        "selective_mass_step_factor": (su.model.selective_mass.step_factor
+                                       if su.model.selective_mass is not None else 1.0),
         "steps": stats.steps,
         "wall_s": harness.wall_s(),
         "solver_wall_s": stats.wall_s,
