@@ -45,7 +45,8 @@ def _timed(totals: dict, name: str, fn, *args) -> None:
 def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None,
             geometry_every: int | None = None,
             yarn_modulus_factor: float | None = None,
-            implicit_contact_sweeps: int | None = None) -> dict:
+            implicit_contact_sweeps: int | None = None,
+            selective_mass_step_factor: float | None = None) -> dict:
     if checkpoint_dir is None:
         config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
         fabric = load_material("fcim359")
@@ -59,6 +60,12 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
     if implicit_contact_sweeps is not None:
         config = with_overrides(config, **{"numerics.implicit_contact_sweeps":
                                            implicit_contact_sweeps})
+    if selective_mass_step_factor is not None:
+        # one way to lengthen the step at a time: the yarns' own stiffness with it
+        config = with_overrides(config, **{
+            "numerics.selective_mass_step_factor": selective_mass_step_factor,
+            "numerics.yarn_modulus_factor": (1.0 if yarn_modulus_factor is None
+                                             else yarn_modulus_factor)})
     setup = hemisphere.build(config, fabric)
     model, stage = setup.model, setup.stage
     solver = setup.solver(output_every=10**9)
@@ -82,8 +89,9 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         _timed(parts, "ply-ply", stage.apply_plyply, model, s, dt)
         s.parts["press"].reaction_N = -float(np.sum(s.parts["upper"].force_along))
         _timed(parts, "update", solver.advance)
-        # the blank holder's update and, with yarn stiffness scaling, the implicit
-        # normal contact
+        # the blank holder's update and, with a step longer than the plain one, the
+        # implicit normal contact (with selective mass scaling its impulses' M⁻¹; the
+        # matrix's rebuild counts with "membrane", its solve with "update")
         _timed(parts, "after update", stage.after_advance, model, s, control, dt)
     start = time.perf_counter()
     for _ in range(steps):
@@ -111,6 +119,9 @@ def main() -> None:
                         help="numerics.yarn_modulus_factor (default: the config's)")
     parser.add_argument("--implicit-contact-sweeps", type=int, default=None,
                         help="numerics.implicit_contact_sweeps (default: the config's)")
+    parser.add_argument("--selective-mass-step-factor", type=float, default=None,
+                        help="numerics.selective_mass_step_factor (the yarn modulus "
+                        "factor then 1 unless given)")
     args = parser.parse_args()
     print(machine_line(), f"numba threads {numba.get_num_threads()}")
     print("| element | punch | elements | membrane | tools | ply–ply | update | after update "
@@ -120,7 +131,8 @@ def main() -> None:
             else [(float(x), None) for x in args.sizes.split(",")])
     for size, checkpoint_dir in runs:
         r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every,
-                    args.yarn_modulus_factor, args.implicit_contact_sweeps)
+                    args.yarn_modulus_factor, args.implicit_contact_sweeps,
+                    args.selective_mass_step_factor)
         ns = r["ns"]
         print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
               f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "
