@@ -154,11 +154,20 @@ class SelectiveMass:
         return cls(float(step_factor), added_mass_ratio(step_factor), mass, free,
                    tuple(MeshLines.of(elem_nodes, mass, node_free, k) for k in (0, 1)))
 
+    @property
+    def stable_step_gain(self) -> float:
+        """How many times the lumped masses' stability limit this matrix allows:
+        SMS_STEP_EFFICIENCY·g."""
+        return SMS_STEP_EFFICIENCY * self.step_factor
+
     def workspace(self, model) -> CoupledMass:
         """The matrix's State part for a run of ``model`` (its elements and corner
         lists give the ply normals), built at the reference positions."""
         return CoupledMass(self, model.elem_nodes, model.node_corner_ptr,
                            model.node_corner_index, model.node_X.copy())
+
+
+_NO_SCALE = np.zeros(0)
 
 
 @dataclass
@@ -167,22 +176,24 @@ class _Factor:
     weight: float
     diag: np.ndarray
     upper: np.ndarray
-    lower: np.ndarray
+    gain: np.ndarray
     pivot_inv: np.ndarray
 
     @classmethod
     def allocate(cls, lines: MeshLines, weight: float) -> _Factor:
         n = lines.line_nodes.shape[0]
-        return cls(lines, weight, *(np.zeros((n, 3, 3)) for _ in range(4)))
+        return cls(lines, weight, np.zeros((n, 3, 3)), np.zeros((n, 3, 3)),
+                   np.zeros((n, 3, 3)), np.zeros((n, 6)))
 
     def build(self, node_mass, node_free, node_x, normals) -> None:
         factor_lines(self.lines.line_ptr, self.lines.line_nodes, self.lines.segment_mass,
                      node_mass, node_free, node_x, normals, self.weight, self.diag,
-                     self.upper, self.lower, self.pivot_inv)
+                     self.upper, self.gain, self.pivot_inv)
 
-    def solve(self, rhs) -> None:
-        solve_lines(self.lines.line_ptr, self.lines.line_nodes, self.upper, self.lower,
-                    self.pivot_inv, rhs)
+    def solve(self, rhs, node_scale=_NO_SCALE) -> None:
+        """rhs ← S·A⁻¹·rhs, S = diag(node_scale) (none where empty)."""
+        solve_lines(self.lines.line_ptr, self.lines.line_nodes, self.gain,
+                    self.pivot_inv, node_scale, rhs)
 
     def multiply(self, values, out) -> None:
         multiply_lines(self.lines.line_ptr, self.lines.line_nodes, self.diag, self.upper,
@@ -215,6 +226,7 @@ class CoupledMass(Part):
         self.middle = _Factor.allocate(self.spec.lines[1], self.spec.added_mass_ratio)
         self._scratch = np.zeros((n, 3))
         self._impulse = np.zeros((n, 3))
+        self._node_energy = np.zeros(n)
         self._build()
 
     def prepare(self, step: int, node_x: np.ndarray) -> None:
@@ -239,10 +251,8 @@ class CoupledMass(Part):
     def solve(self, rhs: np.ndarray) -> None:
         """Overwrite ``rhs`` [n, 3] with M⁻¹·rhs = A_1⁻¹·D·A_2⁻¹·D·A_1⁻¹·rhs."""
         mass = self.spec.node_mass
-        self.outer.solve(rhs)
-        scale_rows(mass, rhs)
-        self.middle.solve(rhs)
-        scale_rows(mass, rhs)
+        self.outer.solve(rhs, mass)
+        self.middle.solve(rhs, mass)
         self.outer.solve(rhs)
 
     def multiply(self, values: np.ndarray) -> np.ndarray:
@@ -278,11 +288,11 @@ class CoupledMass(Part):
         made ones of the coupled masses: the same impulses J, Δv = M⁻¹·J. Returns
         ½·Jᵀ(D⁻¹ − M⁻¹)J [J], the kinetic energy the lumped kicks' booking counted and
         the coupled ones do not give."""
-        mass = self.spec.node_mass
-        kick_impulses(mass, node_free, v_before, node_v, self._scratch)
-        np.copyto(self._impulse, self._scratch)
-        lumped = float(np.sum(self._impulse * self._impulse / mass[:, None]))
+        kick_impulses(self.spec.node_mass, node_free, v_before, node_v, self._scratch,
+                      self._impulse, self._node_energy)
+        lumped = float(np.sum(self._node_energy))
         self.solve(self._scratch)
-        coupled = float(np.sum(self._impulse * self._scratch))
-        respread_kicks(node_free, v_before, self._scratch, node_v, node_x, dt)
+        respread_kicks(node_free, v_before, self._impulse, self._scratch, node_v, node_x,
+                       dt, self._node_energy)
+        coupled = float(np.sum(self._node_energy))
         return 0.5 * (lumped - coupled)

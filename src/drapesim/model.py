@@ -350,6 +350,7 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         from drapesim.massmatrix import SMS_STEP_EFFICIENCY, SelectiveMass
         selective = SelectiveMass.build(elem_nodes, node_mass, node_free,
                                         selective_mass_step_factor)
+        # (this order of the products: checkpoints record the step to the last bit)
         time_step = float(safety * crit.min() * selective_mass_step_factor
                           * SMS_STEP_EFFICIENCY)
         # the highest modes are g² times heavier: g times the viscosity keeps their

@@ -260,6 +260,12 @@ class Diagnostics:
                                "process down (process.punch_time_ms) or refine the mesh "
                                "where it fails")
     """What to do after a blow-up within the stability estimate."""
+    remedy_long_step: str = ("with a step longer than the plain explicit one, more "
+                             "numerics.implicit_contact_sweeps (e.g. 3), a smaller "
+                             "numerics.selective_mass_step_factor or a larger "
+                             "numerics.yarn_modulus_factor")
+    """Added to remedy_within_step where yarn stiffness scaling or selective mass scaling
+    lengthens the step (Model.long_step)."""
 
 
 class ExplicitSolver:
@@ -478,13 +484,17 @@ class ExplicitSolver:
         """(likely cause, remedy) of a blow-up, from how the step was chosen."""
         m = self.model
         stable = float(m.elem_critical_step_s.min())
+        if m.selective_mass is not None:  # its estimate: the lumped one times ≈ g
+            stable *= m.selective_mass.stable_step_gain
         if self.dt > stable:
             return (f"the time step {self.dt:.3g} s exceeds the stability limit "
                     f"{stable:.3g} s (time-step safety factor {self.dt / stable:.3g} > 1)",
                     self.diagnostics.remedy_beyond_step)
+        remedy = self.diagnostics.remedy_within_step
+        if m.long_step and self.diagnostics.remedy_long_step:
+            remedy = f"{remedy}; {self.diagnostics.remedy_long_step}"
         return ("strong local distortion or contact impact (the step is within the "
-                f"stability estimate: {self.dt / stable:.2f} of it)",
-                self.diagnostics.remedy_within_step)
+                f"stability estimate: {self.dt / stable:.2f} of it)", remedy)
 
     def _unstable(self, problem: str, t_n: float, where: str, cause: str = "",
                   remedy: str = "") -> SimulationUnstable:

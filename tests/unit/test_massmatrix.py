@@ -188,3 +188,23 @@ def test_a_forming_run_resumes_bitwise_between_two_rebuilds():
     assert np.abs(whole.state.node_v).max() > 0.0
     assert np.array_equal(whole.state.node_x, second.state.node_x)
     assert np.array_equal(whole.state.node_v, second.state.node_v)
+
+
+def test_a_blow_up_report_judges_the_step_by_the_coupled_masses_limit():
+    # with g = 5 the run's step is ~4.6 times the lumped masses' limit, which is within
+    # the coupled masses' own: the report must not blame the step (and tell the user to
+    # lower a safety factor that is not the cause) but name the long step's remedies
+    from types import SimpleNamespace
+
+    from drapesim.solver import Diagnostics, ExplicitSolver
+
+    model = _model(step_factor=5.0)
+    lumped = float(model.elem_critical_step_s.min())
+    assert model.time_step_s > 4.0 * lumped
+    cause, remedy = ExplicitSolver._step_remedy(SimpleNamespace(
+        model=model, dt=model.time_step_s, diagnostics=Diagnostics()))
+    assert "within the stability estimate" in cause
+    assert "implicit_contact_sweeps" in remedy
+    cause, _ = ExplicitSolver._step_remedy(SimpleNamespace(
+        model=model, dt=1.2 * model.time_step_s / model.safety, diagnostics=Diagnostics()))
+    assert "exceeds the stability limit" in cause

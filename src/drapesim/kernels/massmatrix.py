@@ -6,11 +6,12 @@ A factor is A = D + w·Σ_segments m_s·(e_i − e_j)(e_i − e_j)ᵀ ⊗ P_s ov
 one family of mesh lines, P_s = t̂t̂ᵀ + b̂b̂ᵀ (t̂ the segment's unit chord, b̂ the ply's
 direction across it: _segment_projector): a set of symmetric block-tridiagonal systems
 (3 × 3 blocks), one per line, eliminated by the block Thomas algorithm. Per position k
-of a line the factor keeps its diagonal block ``diag`` [n, 3, 3], the off-diagonal block
-to the next position ``upper`` [n, 3, 3] (−w·m_s·P_s, zero at a line's end), the
-forward multiplier ``lower`` [n, 3, 3] (E_{k−1}·D'_{k−1}⁻¹) and the inverse eliminated
-diagonal ``pivot_inv`` [n, 3, 3]. Every kernel works line by line in a fixed order: the
-results do not depend on the thread count.
+of a line the factor keeps its diagonal block ``diag`` [n, 3, 3] and the off-diagonal
+block to the next position ``upper`` [n, 3, 3] (E_k = −w·m_s·P_s, zero at a line's end),
+for products; the solve reads the inverse eliminated diagonal P_k = D'_k⁻¹ (symmetric,
+six numbers) and the gain G_k = P_k·E_k (nine), 15 numbers a node against the 27 of
+full blocks for a multiplier, the block and the pivot. Every kernel works line by line
+in a fixed order: the results do not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -100,16 +101,21 @@ def _inverse3(a, out):
 
 @njit(parallel=True, cache=True)
 def factor_lines(line_ptr, line_nodes, segment_mass, node_mass, node_free, node_x, normals,
-                 weight, diag, upper, lower, pivot_inv):
+                 weight, diag, upper, gain, pivot_inv):
     """Build and eliminate one factor (module doc) at the positions ``node_x`` [n, 3] and
     the ply normals ``normals`` [n, 3].
 
     segment_mass [n]: m_s of the segment from each line position to the next (0 where
-    the line ends or the segment is left out), kg; weight: w (β, or the outer factors' w)."""
+    the line ends or the segment is left out), kg; weight: w (β, or the outer factors' w).
+    Writes ``diag`` and ``upper`` (the blocks, for multiply_lines), and what solve_lines
+    reads: ``pivot_inv`` [n, 6], the inverse eliminated diagonal P_k = D'_k⁻¹, symmetric,
+    packed as (00, 01, 02, 11, 12, 22), and ``gain`` [n, 3, 3], G_k = P_k·E_k (0 at a
+    line's end)."""
     for line in prange(line_ptr.shape[0] - 1):
         start = line_ptr[line]
         end = line_ptr[line + 1]
         eliminated = np.empty((3, 3))
+        inverse = np.empty((3, 3))
         for k in range(start, end):
             i = line_nodes[k]
             m = node_mass[i]
@@ -138,63 +144,87 @@ def factor_lines(line_ptr, line_nodes, segment_mass, node_mass, node_free, node_
                     if free_j:
                         diag[k + 1, a, b] += p
                     upper[k, a, b] = -p if free_i and free_j else 0.0
-        # block Thomas: D'_start = A_start, D'_k = A_k − E_{k−1}·D'_{k−1}⁻¹·E_{k−1}
-        _inverse3(diag[start], pivot_inv[start])
-        for a in range(3):
-            for b in range(3):
-                lower[start, a, b] = 0.0
-        for k in range(start + 1, end):
-            e = upper[k - 1]
-            p = pivot_inv[k - 1]
-            for a in range(3):
-                for b in range(3):
-                    s = 0.0
-                    for c in range(3):
-                        s += e[a, c] * p[c, b]
-                    lower[k, a, b] = s
+        # block Thomas: D'_start = A_start, D'_k = A_k − E_{k−1}·G_{k−1}
+        # (E_{k−1}·D'_{k−1}⁻¹·E_{k−1}, E symmetric), G_k = D'_k⁻¹·E_k
+        for k in range(start, end):
             for a in range(3):
                 for b in range(3):
                     s = diag[k, a, b]
-                    for c in range(3):
-                        s -= lower[k, a, c] * e[c, b]  # E symmetric: E_{k−1}ᵀ = E_{k−1}
+                    if k > start:
+                        for c in range(3):
+                            s -= upper[k - 1, a, c] * gain[k - 1, c, b]
                     eliminated[a, b] = s
-            _inverse3(eliminated, pivot_inv[k])
+            _inverse3(eliminated, inverse)
+            # D'_k is symmetric: keep the mean of the inverse's two triangles
+            pivot_inv[k, 0] = inverse[0, 0]
+            pivot_inv[k, 1] = 0.5 * (inverse[0, 1] + inverse[1, 0])
+            pivot_inv[k, 2] = 0.5 * (inverse[0, 2] + inverse[2, 0])
+            pivot_inv[k, 3] = inverse[1, 1]
+            pivot_inv[k, 4] = 0.5 * (inverse[1, 2] + inverse[2, 1])
+            pivot_inv[k, 5] = inverse[2, 2]
+            p00 = pivot_inv[k, 0]
+            p01 = pivot_inv[k, 1]
+            p02 = pivot_inv[k, 2]
+            p11 = pivot_inv[k, 3]
+            p12 = pivot_inv[k, 4]
+            p22 = pivot_inv[k, 5]
+            for b in range(3):
+                e0 = upper[k, 0, b]
+                e1 = upper[k, 1, b]
+                e2 = upper[k, 2, b]
+                gain[k, 0, b] = p00 * e0 + p01 * e1 + p02 * e2
+                gain[k, 1, b] = p01 * e0 + p11 * e1 + p12 * e2
+                gain[k, 2, b] = p02 * e0 + p12 * e1 + p22 * e2
 
 
 @njit(parallel=True, cache=True)
-def solve_lines(line_ptr, line_nodes, upper, lower, pivot_inv, rhs):
-    """Overwrite ``rhs`` [n, 3] with A⁻¹·rhs for one eliminated factor."""
+def solve_lines(line_ptr, line_nodes, gain, pivot_inv, node_scale, rhs):
+    """Overwrite ``rhs`` [n, 3] with S·A⁻¹·rhs for one eliminated factor (factor_lines),
+    S the diagonal of ``node_scale`` [n] (the lumped masses between the factors of M⁻¹;
+    an empty array for none). Forward y_k = r_k − G_{k−1}ᵀ·y_{k−1}, back
+    x_k = P_k·y_k − G_k·x_{k+1}: 15 numbers of the factor read per node."""
+    scaled = node_scale.shape[0] > 0
     for line in prange(line_ptr.shape[0] - 1):
         start = line_ptr[line]
         end = line_ptr[line + 1]
-        for k in range(start + 1, end):  # forward: y_k = r_k − L_k·y_{k−1}
+        for k in range(start + 1, end):  # forward
             i = line_nodes[k]
             j = line_nodes[k - 1]
             y0 = rhs[j, 0]
             y1 = rhs[j, 1]
             y2 = rhs[j, 2]
-            m = lower[k]
-            rhs[i, 0] -= m[0, 0] * y0 + m[0, 1] * y1 + m[0, 2] * y2
-            rhs[i, 1] -= m[1, 0] * y0 + m[1, 1] * y1 + m[1, 2] * y2
-            rhs[i, 2] -= m[2, 0] * y0 + m[2, 1] * y1 + m[2, 2] * y2
-        for k in range(end - 1, start - 1, -1):  # back: x_k = D'_k⁻¹(y_k − E_k·x_{k+1})
+            g = gain[k - 1]
+            rhs[i, 0] -= g[0, 0] * y0 + g[1, 0] * y1 + g[2, 0] * y2
+            rhs[i, 1] -= g[0, 1] * y0 + g[1, 1] * y1 + g[2, 1] * y2
+            rhs[i, 2] -= g[0, 2] * y0 + g[1, 2] * y1 + g[2, 2] * y2
+        x0 = 0.0  # x_{k+1}, unscaled
+        x1 = 0.0
+        x2 = 0.0
+        for k in range(end - 1, start - 1, -1):  # back
             i = line_nodes[k]
             r0 = rhs[i, 0]
             r1 = rhs[i, 1]
             r2 = rhs[i, 2]
-            if k < end - 1:
-                j = line_nodes[k + 1]
-                x0 = rhs[j, 0]
-                x1 = rhs[j, 1]
-                x2 = rhs[j, 2]
-                e = upper[k]
-                r0 -= e[0, 0] * x0 + e[0, 1] * x1 + e[0, 2] * x2
-                r1 -= e[1, 0] * x0 + e[1, 1] * x1 + e[1, 2] * x2
-                r2 -= e[2, 0] * x0 + e[2, 1] * x1 + e[2, 2] * x2
             p = pivot_inv[k]
-            rhs[i, 0] = p[0, 0] * r0 + p[0, 1] * r1 + p[0, 2] * r2
-            rhs[i, 1] = p[1, 0] * r0 + p[1, 1] * r1 + p[1, 2] * r2
-            rhs[i, 2] = p[2, 0] * r0 + p[2, 1] * r1 + p[2, 2] * r2
+            y0 = p[0] * r0 + p[1] * r1 + p[2] * r2
+            y1 = p[1] * r0 + p[3] * r1 + p[4] * r2
+            y2 = p[2] * r0 + p[4] * r1 + p[5] * r2
+            if k < end - 1:
+                g = gain[k]
+                y0 -= g[0, 0] * x0 + g[0, 1] * x1 + g[0, 2] * x2
+                y1 -= g[1, 0] * x0 + g[1, 1] * x1 + g[1, 2] * x2
+                y2 -= g[2, 0] * x0 + g[2, 1] * x1 + g[2, 2] * x2
+            x0 = y0
+            x1 = y1
+            x2 = y2
+            if scaled:
+                w = node_scale[i]
+                y0 *= w
+                y1 *= w
+                y2 *= w
+            rhs[i, 0] = y0
+            rhs[i, 1] = y1
+            rhs[i, 2] = y2
 
 
 @njit(parallel=True, cache=True)
@@ -266,24 +296,38 @@ def advance_with_accelerations(acceleration, node_ext_force, node_free, node_x, 
 
 
 @njit(parallel=True, cache=True)
-def kick_impulses(node_mass, node_free, v_before, node_v, impulse):
+def kick_impulses(node_mass, node_free, v_before, node_v, impulse, impulse_copy,
+                  node_energy):
     """The impulses [n, 3] (N·s) that a lumped-mass correction applied: m·(v − v_before)
-    on the free nodes (0 elsewhere), into ``impulse``."""
+    on the free nodes (0 elsewhere), into ``impulse`` and ``impulse_copy``;
+    ``node_energy`` [n] (J) gets each node's J·J/m, the kinetic energy (twice) the lumped
+    kick booked."""
     for n in prange(node_v.shape[0]):
         m = node_mass[n] if node_free[n] else 0.0
-        impulse[n, 0] = m * (node_v[n, 0] - v_before[n, 0])
-        impulse[n, 1] = m * (node_v[n, 1] - v_before[n, 1])
-        impulse[n, 2] = m * (node_v[n, 2] - v_before[n, 2])
+        e = 0.0
+        for i in range(3):
+            j = m * (node_v[n, i] - v_before[n, i])
+            impulse[n, i] = j
+            impulse_copy[n, i] = j
+            if m > 0.0:
+                e += j * j / m
+        node_energy[n] = e
 
 
 @njit(parallel=True, cache=True)
-def respread_kicks(node_free, v_before, velocity_change, node_v, node_x, dt):
+def respread_kicks(node_free, v_before, impulse, velocity_change, node_v, node_x, dt,
+                   node_energy):
     """Replace the lumped correction v − v_before of the free nodes by
-    ``velocity_change`` [n, 3] (m/s, the same impulses through the coupled masses),
-    moving x by Δt times the difference (the position follows the half-step velocity)."""
+    ``velocity_change`` [n, 3] (m/s, the same impulses ``impulse`` [n, 3] through the
+    coupled masses), moving x by Δt times the difference (the position follows the
+    half-step velocity); ``node_energy`` [n] (J) gets each node's J·Δv, the kinetic
+    energy (twice) the coupled kick gives."""
     for n in prange(node_v.shape[0]):
+        e = 0.0
         if node_free[n]:
             for i in range(3):
                 target = v_before[n, i] + velocity_change[n, i]
                 node_x[n, i] += dt * (target - node_v[n, i])
                 node_v[n, i] = target
+                e += impulse[n, i] * velocity_change[n, i]
+        node_energy[n] = e

@@ -407,7 +407,8 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
         remedy_beyond_step="the command line sets no step of its own: lower the "
         "time-step safety passed to drapesim.scenarios.picture_frame.run (0.9 or less)",
         remedy_within_step="load more slowly (a smaller --ramp-rate) or refine the mesh "
-        "(--element-size)")
+        "(--element-size)",
+        remedy_long_step="a smaller --mass-step-factor")
     solver = ExplicitSolver(su.model, su.control,
                             output_every=max(1, n_steps // options["samples"]),
                             on_output=lambda s, f: records.append(sample(su, s)),
