@@ -225,7 +225,6 @@ class CoupledMass(Part):
         self.outer = _Factor.allocate(self.spec.lines[0], 0.5 * self.spec.added_mass_ratio)
         self.middle = _Factor.allocate(self.spec.lines[1], self.spec.added_mass_ratio)
         self._scratch = np.zeros((n, 3))
-        self._impulse = np.zeros((n, 3))
         self._node_energy = np.zeros(n)
         self._build()
 
@@ -288,11 +287,11 @@ class CoupledMass(Part):
         made ones of the coupled masses: the same impulses J, Δv = M⁻¹·J. Returns
         ½·Jᵀ(D⁻¹ − M⁻¹)J [J], the kinetic energy the lumped kicks' booking counted and
         the coupled ones do not give."""
-        kick_impulses(self.spec.node_mass, node_free, v_before, node_v, self._scratch,
-                      self._impulse, self._node_energy)
+        mass = self.spec.node_mass
+        kick_impulses(mass, node_free, v_before, node_v, self._scratch, self._node_energy)
         lumped = float(np.sum(self._node_energy))
         self.solve(self._scratch)
-        respread_kicks(node_free, v_before, self._impulse, self._scratch, node_v, node_x,
-                       dt, self._node_energy)
+        respread_kicks(mass, node_free, v_before, self._scratch, node_v, node_x, dt,
+                       self._node_energy)
         coupled = float(np.sum(self._node_energy))
         return 0.5 * (lumped - coupled)

@@ -81,22 +81,20 @@ def _segment_projector(node_x, normals, i, j, scale, out):
 
 
 @njit(cache=True, inline="always")
-def _inverse3(a, out):
-    """out = a⁻¹ for a 3 × 3 matrix (cofactors; the factors' blocks are positive
-    definite)."""
+def _inverse3_symmetric(a, out):
+    """out [6] = a⁻¹ packed as (00, 01, 02, 11, 12, 22) for a symmetric positive definite
+    3 × 3 matrix (cofactors; the mean of the two triangles' rounding)."""
     c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
     c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
     inv = 1.0 / (a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02)
-    out[0, 0] = c00 * inv
-    out[1, 0] = c01 * inv
-    out[2, 0] = c02 * inv
-    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) * inv
-    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) * inv
-    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) * inv
-    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * inv
-    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * inv
-    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * inv
+    out[0] = c00 * inv
+    out[1] = 0.5 * (c01 * inv + (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) * inv)
+    out[2] = 0.5 * (c02 * inv + (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * inv)
+    out[3] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) * inv
+    out[4] = 0.5 * ((a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) * inv
+                    + (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * inv)
+    out[5] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * inv
 
 
 @njit(parallel=True, cache=True)
@@ -115,7 +113,6 @@ def factor_lines(line_ptr, line_nodes, segment_mass, node_mass, node_free, node_
         start = line_ptr[line]
         end = line_ptr[line + 1]
         eliminated = np.empty((3, 3))
-        inverse = np.empty((3, 3))
         for k in range(start, end):
             i = line_nodes[k]
             m = node_mass[i]
@@ -154,14 +151,7 @@ def factor_lines(line_ptr, line_nodes, segment_mass, node_mass, node_free, node_
                         for c in range(3):
                             s -= upper[k - 1, a, c] * gain[k - 1, c, b]
                     eliminated[a, b] = s
-            _inverse3(eliminated, inverse)
-            # D'_k is symmetric: keep the mean of the inverse's two triangles
-            pivot_inv[k, 0] = inverse[0, 0]
-            pivot_inv[k, 1] = 0.5 * (inverse[0, 1] + inverse[1, 0])
-            pivot_inv[k, 2] = 0.5 * (inverse[0, 2] + inverse[2, 0])
-            pivot_inv[k, 3] = inverse[1, 1]
-            pivot_inv[k, 4] = 0.5 * (inverse[1, 2] + inverse[2, 1])
-            pivot_inv[k, 5] = inverse[2, 2]
+            _inverse3_symmetric(eliminated, pivot_inv[k])
             p00 = pivot_inv[k, 0]
             p01 = pivot_inv[k, 1]
             p02 = pivot_inv[k, 2]
@@ -296,38 +286,36 @@ def advance_with_accelerations(acceleration, node_ext_force, node_free, node_x, 
 
 
 @njit(parallel=True, cache=True)
-def kick_impulses(node_mass, node_free, v_before, node_v, impulse, impulse_copy,
-                  node_energy):
+def kick_impulses(node_mass, node_free, v_before, node_v, impulse, node_energy):
     """The impulses [n, 3] (N·s) that a lumped-mass correction applied: m·(v − v_before)
-    on the free nodes (0 elsewhere), into ``impulse`` and ``impulse_copy``;
-    ``node_energy`` [n] (J) gets each node's J·J/m, the kinetic energy (twice) the lumped
-    kick booked."""
+    on the free nodes (0 elsewhere), into ``impulse``; ``node_energy`` [n] (J) gets each
+    node's J·J/m, the kinetic energy (twice) the lumped kick booked."""
     for n in prange(node_v.shape[0]):
         m = node_mass[n] if node_free[n] else 0.0
         e = 0.0
         for i in range(3):
             j = m * (node_v[n, i] - v_before[n, i])
             impulse[n, i] = j
-            impulse_copy[n, i] = j
             if m > 0.0:
                 e += j * j / m
         node_energy[n] = e
 
 
 @njit(parallel=True, cache=True)
-def respread_kicks(node_free, v_before, impulse, velocity_change, node_v, node_x, dt,
+def respread_kicks(node_mass, node_free, v_before, velocity_change, node_v, node_x, dt,
                    node_energy):
     """Replace the lumped correction v − v_before of the free nodes by
-    ``velocity_change`` [n, 3] (m/s, the same impulses ``impulse`` [n, 3] through the
+    ``velocity_change`` [n, 3] (m/s, the same impulses J = m·(v − v_before) through the
     coupled masses), moving x by Δt times the difference (the position follows the
     half-step velocity); ``node_energy`` [n] (J) gets each node's J·Δv, the kinetic
     energy (twice) the coupled kick gives."""
     for n in prange(node_v.shape[0]):
         e = 0.0
         if node_free[n]:
+            m = node_mass[n]
             for i in range(3):
+                e += m * (node_v[n, i] - v_before[n, i]) * velocity_change[n, i]
                 target = v_before[n, i] + velocity_change[n, i]
                 node_x[n, i] += dt * (target - node_v[n, i])
                 node_v[n, i] = target
-                e += impulse[n, i] * velocity_change[n, i]
         node_energy[n] = e
