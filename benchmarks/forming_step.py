@@ -9,7 +9,10 @@ forming issue's figure: whole step / elements) and the peak resident memory of t
 process after building the model (what a run of that size needs, less the outputs).
 
     python benchmarks/forming_step.py [--sizes 5,2,1] [--steps 300]
-    python benchmarks/forming_step.py --checkpoint RUN_DIR [--steps 300]
+    python benchmarks/forming_step.py --checkpoint RUN_DIR [--steps 300] [--kernels]
+
+``--kernels`` adds a table of every compiled kernel the step calls, timed call by call
+(ns per element-cycle); what the kernels leave of the step is Python and the calls.
 
 The full run time of a size follows from ns per element-cycle × elements × steps
 (steps = punch time / stable step, printed). The first steps of a run are not the
@@ -22,6 +25,8 @@ material.toml, as `drapesim form` leaves them while running or when interrupted)
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import resource
 import time
 from pathlib import Path
@@ -42,11 +47,44 @@ def _timed(totals: dict, name: str, fn, *args) -> None:
     totals[name] = totals.get(name, 0.0) + time.perf_counter() - start
 
 
+KERNEL_CALLERS = ("drapesim.contact.plyply", "drapesim.contact.tool",
+                  "drapesim.contact.shapes", "drapesim.forming.stage", "drapesim.solver",
+                  "drapesim.massmatrix")
+"""The modules whose compiled kernels --kernels times (where the step calls them)."""
+
+
+@contextlib.contextmanager
+def kernel_timers(totals: dict):
+    """Every compiled kernel these modules call, wrapped to add its wall time to
+    ``totals`` (name: seconds) while the context is open."""
+    patched = []
+    for module_name in KERNEL_CALLERS:
+        module = importlib.import_module(module_name)
+        for name, obj in list(vars(module).items()):
+            if not isinstance(obj, numba.core.registry.CPUDispatcher):
+                continue
+
+            def timed(*args, _fn=obj, _name=name):
+                start = time.perf_counter()
+                result = _fn(*args)
+                totals[_name] = totals.get(_name, 0.0) + time.perf_counter() - start
+                return result
+
+            setattr(module, name, timed)
+            patched.append((module, name, obj))
+    try:
+        yield
+    finally:
+        for module, name, obj in patched:
+            setattr(module, name, obj)
+
+
 def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = None,
             geometry_every: int | None = None,
             yarn_modulus_factor: float | None = None,
             implicit_contact_sweeps: int | None = None,
-            selective_mass_step_factor: float | None = None) -> dict:
+            selective_mass_step_factor: float | None = None,
+            kernels: bool = False) -> dict:
     if checkpoint_dir is None:
         config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
         fabric = load_material("fcim359")
@@ -98,13 +136,21 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
         solver.step()
     whole = (time.perf_counter() - start) / steps
     elements = model.element_count
+    kernel_s: dict[str, float] = {}
+    if kernels:  # the same number of steps again, each kernel call timed
+        with kernel_timers(kernel_s):
+            start = time.perf_counter()
+            for _ in range(steps):
+                solver.step()
+            kernel_s["(all)"] = time.perf_counter() - start
     run_steps = int(np.ceil(setup.motion.duration_s / model.time_step_s))
     return {"element_size_mm": config.mesh.element_size_mm, "elements": elements,
             "punch_mm": punch_mm,
             "ns": {k: v / steps / elements * 1e9 for k, v in parts.items()},
             "step_ns_per_element_cycle": whole / elements * 1e9,
             "run_steps": run_steps, "predicted_run_s": whole * run_steps,
-            "peak_memory_mib": peak_mib}
+            "peak_memory_mib": peak_mib,
+            "kernels_ns": {k: v / steps / elements * 1e9 for k, v in kernel_s.items()}}
 
 
 def main() -> None:
@@ -122,6 +168,10 @@ def main() -> None:
     parser.add_argument("--selective-mass-step-factor", type=float, default=None,
                         help="numerics.selective_mass_step_factor (the yarn modulus "
                         "factor then 1 unless given)")
+    parser.add_argument("--kernels", action="store_true",
+                        help="also time each compiled kernel the step calls (one more "
+                        "round of --steps steps; ns per element-cycle, the rest is "
+                        "Python and the calls' overhead)")
     args = parser.parse_args()
     print(machine_line(), f"numba threads {numba.get_num_threads()}")
     print("| element | punch | elements | membrane | tools | ply–ply | update | after update "
@@ -132,7 +182,7 @@ def main() -> None:
     for size, checkpoint_dir in runs:
         r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every,
                     args.yarn_modulus_factor, args.implicit_contact_sweeps,
-                    args.selective_mass_step_factor)
+                    args.selective_mass_step_factor, args.kernels)
         ns = r["ns"]
         print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
               f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "
@@ -140,6 +190,14 @@ def main() -> None:
               f"| {r['step_ns_per_element_cycle']:.0f} | {r['run_steps']:,} "
               f"| {r['predicted_run_s']:.0f} s | {r['peak_memory_mib']:.0f} MiB |",
               flush=True)
+        if r["kernels_ns"]:
+            timed = dict(r["kernels_ns"])
+            total = timed.pop("(all)")
+            print(f"  kernels at {r['element_size_mm']:g} mm, ns per element-cycle "
+                  f"(these steps {total:.0f} in all):")
+            for name, value in sorted(timed.items(), key=lambda kv: -kv[1]):
+                print(f"    {name:32s} {value:6.1f}")
+            print(f"    {'(Python, calls)':32s} {total - sum(timed.values()):6.1f}")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,8 @@ from drapesim.kernels.plyply import (
     PATCH_WIDTH,
     _closest_on_element,
     _project,
+    apply_impulses,
+    apply_plyply_impulses,
     build_reaction_lists,
     element_neighbours,
     master_patches,
@@ -261,6 +263,44 @@ def test_plyply_scatter_is_the_serial_sum_for_any_thread_count():
         finally:
             numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         assert np.array_equal(f, serial), threads
+
+
+def test_plyply_impulses_applied_in_one_kernel_as_scattered_then_applied():
+    # apply_plyply_impulses fuses scatter_plyply_lists (into a zeroed array) and
+    # apply_impulses: the same velocities and positions, bitwise, with fixed nodes and
+    # slaves without an impulse left alone, on one thread and on two
+    rng = np.random.default_rng(11)
+    elem = _grid_elements(6) + 100
+    slaves = np.arange(60)
+    ce = rng.integers(-1, len(elem), size=(60, MAX_ACTIVE))
+    cw = rng.random(size=(60, MAX_ACTIVE, 4))
+    slot_j = rng.normal(size=(60, MAX_ACTIVE, 3))
+    slave_j = rng.normal(size=(60, 3))
+    slave_j[::7] = 0.0
+    mass = rng.random(149) + 0.5
+    free = np.ones(149, dtype=np.int64)
+    free[[3, 104, 120]] = 0
+    x0, v0 = rng.normal(size=(149, 3)), rng.normal(size=(149, 3))
+    dt = 1e-3
+    start = np.zeros(50, dtype=np.int64)
+    slot = np.zeros(60 * MAX_ACTIVE * 4, dtype=np.int64)
+    weight = np.zeros(slot.shape[0])
+    build_reaction_lists(elem, 100, 149, ce, cw, start, slot, weight)
+    node_j = np.zeros((149, 3))
+    scatter_plyply_lists(slaves, 100, start, slot, weight, slave_j, slot_j, node_j)
+    x_ref, v_ref = x0.copy(), v0.copy()
+    apply_impulses(node_j, mass, free, dt, x_ref, v_ref)
+    assert not np.array_equal(v_ref, v0)
+    for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+        numba.set_num_threads(threads)
+        try:
+            x, v = x0.copy(), v0.copy()
+            apply_plyply_impulses(slaves, 100, start, slot, weight, slave_j, slot_j, mass,
+                                  free, dt, x, v)
+        finally:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        assert np.array_equal(v, v_ref) and np.array_equal(x, x_ref), threads
+    assert np.array_equal(v[[3, 104, 120]], v0[[3, 104, 120]])
 
 
 def test_element_neighbours_of_a_grid():

@@ -17,6 +17,7 @@ from drapesim.kernels.plyply import (
     plyply_contact,
     plyply_implicit_impulses,
     scatter_plyply,
+    slot_inverse_masses,
 )
 
 Z_AXIS = np.array([0.0, 0.0, 1.0])
@@ -126,10 +127,13 @@ def _press_on_ply(steps, implicit, master_mass, force_N=1.0, seed=None, approach
         if implicit:
             before = (mass[:, None] * v).sum(axis=0)
             slot_lambda = np.zeros((1, MAX_ACTIVE))
+            inverse_mass = np.zeros((1, MAX_ACTIVE))
+            slot_inverse_masses(slave, elem, mass, state["ce"], state["cw"], inverse_mass)
             for _ in range(sweeps):
                 plyply_implicit_impulses(slave, elem, x, v, mass, offset, ALPHA, dt,
                                          PENALTY_DT, state["ce"], state["cf"], state["cw"],
-                                         state["cn"], slot_lambda, slave_impulse, slot_impulse)
+                                         state["cn"], slot_lambda, inverse_mass,
+                                         slave_impulse, slot_impulse)
                 scatter_plyply(slave, elem, 0, n - 1, slave_impulse, state["ce"],
                                slot_impulse, state["cw"], node_impulse)
                 apply_impulses(node_impulse, mass, free, dt, x, v)

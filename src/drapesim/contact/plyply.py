@@ -14,7 +14,7 @@ from drapesim.contact.tool import _ContactEnergies, penalty_time_step_s
 from drapesim.kernels.plyply import (
     MAX_ACTIVE,
     PATCH_WIDTH,
-    apply_impulses,
+    apply_plyply_impulses,
     build_hash,
     build_reaction_lists,
     element_neighbours,
@@ -24,6 +24,7 @@ from drapesim.kernels.plyply import (
     plyply_contact_frozen,
     plyply_implicit_impulses,
     scatter_plyply_lists,
+    slot_inverse_masses,
 )
 
 
@@ -116,8 +117,8 @@ class PlyPlyContact:
         self.scratch = np.zeros(table, dtype=np.int64)
         self.slot_impulse = np.zeros((ns, MAX_ACTIVE, 3))
         self.slot_lambda = np.zeros((ns, MAX_ACTIVE))
+        self.slot_inverse_mass = np.zeros((ns, MAX_ACTIVE))
         self.slave_impulse = np.zeros((ns, 3))
-        self.node_impulse = np.zeros((self.node_count, 3))
         self._alpha = 0.0
         self._offset = 0.0
 
@@ -184,18 +185,27 @@ class PlyPlyContact:
                                   part.damping_loss, part.penalty_energy)
         part.since_geometry += 1
         part.steps_since += 1
-        self._scatter(part, part.slave_force, self.contact_force, state.node_ext_force)
+        self._scatter(part, model.node_mass, part.slave_force, self.contact_force,
+                      state.node_ext_force)
 
-    def _scatter(self, part: PlyPlyState, slave_force, slot_force, node_out) -> None:
-        """Slave forces (or impulses) [s, 3] and the master reactions of their slots
-        [s, MAX_ACTIVE, 3] added to node_out [n, 3] (kernels.plyply.scatter_plyply_lists,
-        with the lists rebuilt after the slots changed)."""
+    def _lists(self, part: PlyPlyState, node_mass: np.ndarray) -> None:
+        """The reaction lists and the slots' reduced masses of the current slots
+        (rebuilt after the slots changed)."""
         if not part.lists_valid:
             build_reaction_lists(self.master_elem_nodes, self.master_node_lo,
                                  self.master_node_hi, part.contact_elems,
                                  part.contact_weights, part.node_start, part.entry_slot,
                                  part.entry_weight)
+            slot_inverse_masses(self.slave_nodes, self.master_elem_nodes, node_mass,
+                                part.contact_elems, part.contact_weights,
+                                self.slot_inverse_mass)
             part.lists_valid = True
+
+    def _scatter(self, part: PlyPlyState, node_mass, slave_force, slot_force,
+                 node_out) -> None:
+        """Slave forces [s, 3] and the master reactions of their slots
+        [s, MAX_ACTIVE, 3] added to node_out [n, 3] (kernels.plyply.scatter_plyply_lists)."""
+        self._lists(part, node_mass)
         scatter_plyply_lists(self.slave_nodes, self.master_node_lo, part.node_start,
                              part.entry_slot, part.entry_weight, slave_force, slot_force,
                              node_out)
@@ -214,9 +224,12 @@ class PlyPlyContact:
                                  state.node_v, model.node_mass, self._offset, self._alpha,
                                  dt, penalty_dt, part.contact_elems,
                                  self.contact_force, part.contact_weights,
-                                 part.contact_normal, self.slot_lambda, self.slave_impulse,
+                                 part.contact_normal, self.slot_lambda,
+                                 self.slot_inverse_mass, self.slave_impulse,
                                  self.slot_impulse)
-        self._scatter(part, self.slave_impulse, self.slot_impulse, self.node_impulse)
-        apply_impulses(self.node_impulse, model.node_mass, model.node_free, dt, state.node_x,
-                       state.node_v)
+        self._lists(part, model.node_mass)
+        apply_plyply_impulses(self.slave_nodes, self.master_node_lo, part.node_start,
+                              part.entry_slot, part.entry_weight, self.slave_impulse,
+                              self.slot_impulse, model.node_mass, model.node_free, dt,
+                              state.node_x, state.node_v)
         return True

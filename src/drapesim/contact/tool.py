@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -104,6 +105,11 @@ class ToolContact:
     """Reference area per node [n] (m²): what a compaction law's pressure acts on."""
     compaction: np.ndarray = field(default_factory=lambda: np.zeros(5))
     """The fabric's compaction law (kernels.contact.COMPACTION_*); zeros: penalty."""
+    nodes: tuple[int, int] | None = None
+    """The contiguous range [first, end) of the nodes the tool can touch (None: every
+    node): the outer ply on the tool's side of the stack. A node of an inner ply would
+    have to pass through the outer ply first, which the ply–ply contact prevents, so
+    the kernels need not look at it; its contact arrays stay zero (no contact)."""
 
     def __post_init__(self):
         n = self.node_count
@@ -123,6 +129,12 @@ class ToolContact:
         self.node_area_ratio = np.ones(n)
         self._lambda = np.zeros(n)
         self._direction = np.asarray(self.tool.direction, dtype=float)
+        lo, hi = (0, n) if self.nodes is None else (int(self.nodes[0]), int(self.nodes[1]))
+        if not 0 <= lo < hi <= n:
+            raise ValueError(f"tool node range {self.nodes} outside the {n} nodes")
+        self._rows = slice(lo, hi)
+        self._view_key = None
+        self._view = None
 
     def initial_state(self) -> ToolContactState:
         """The contact's state before the first step: no contact, the tool as built."""
@@ -138,18 +150,36 @@ class ToolContact:
             compaction_cap_thicknesses(self.node_area_m2, model.node_mass, alpha, penalty_dt,
                                        self.compaction, self._cap_thickness)
             self._cap_dt = penalty_dt
-        self.tool.distance(state.node_x, part.offset_m, part.distance, part.normal)
-        rigid_contact(part.distance, part.normal, state.node_v, model.node_mass,
-                      self.node_area_m2, self._cap_thickness, self.node_area_ratio,
-                      model.node_free, offset, self.compaction, alpha,
+        v = self._views(model, state, part)
+        self.tool.distance(v.x, part.offset_m, v.distance, v.normal)
+        rigid_contact(v.distance, v.normal, v.v, v.mass, v.area, v.cap, v.area_ratio, v.free,
+                      offset, self.compaction, alpha,
                       alpha if stick_alpha is None else stick_alpha, damping, self.friction,
                       self._direction, part.velocity_m_per_s, dt, penalty_dt,
                       IMPLICIT_DAMPING_RATE if implicit else math.inf,
-                      part.friction_force, part.normal_force, state.node_ext_force,
-                      part.force_along,
-                      part.tool_work, part.friction_loss, part.damping_loss,
-                      part.penalty_energy, self.normal_stiffness, self.push,
-                      self.energy_slope)
+                      v.friction_force, v.normal_force, v.ext_force, v.force_along,
+                      v.tool_work, v.friction_loss, v.damping_loss, v.penalty_energy,
+                      v.normal_stiffness, v.push, v.energy_slope)
+
+    def _views(self, model, state, part: ToolContactState) -> SimpleNamespace:
+        """Views of the rows of the nodes the tool can touch, of every array its kernels
+        take; made once and kept while the model, State, part and the shared area ratio
+        are the same objects (a restore copies into the arrays, it does not replace
+        them)."""
+        key = (model, state, part, self.node_area_ratio)
+        if self._view_key is not None and all(
+                a is b for a, b in zip(self._view_key, key, strict=True)):
+            return self._view
+        r = self._rows
+        self._view = SimpleNamespace(
+            x=state.node_x[r], v=state.node_v[r], ext_force=state.node_ext_force[r],
+            ext_work=state.node_ext_work[r], mass=model.node_mass[r],
+            free=model.node_free[r], area=self.node_area_m2[r], cap=self._cap_thickness[r],
+            area_ratio=self.node_area_ratio[r], normal_stiffness=self.normal_stiffness[r],
+            push=self.push[r], energy_slope=self.energy_slope[r], lam=self._lambda[r],
+            **{name: getattr(part, name)[r] for name in ToolContactState.ARRAYS})
+        self._view_key = key
+        return self._view
 
     def correct(self, model, state, part: ToolContactState, dt: float,
                 sweep: int = 0) -> bool:
@@ -160,11 +190,11 @@ class ToolContact:
         velocity is the one its forces were computed with (the pose is moved after)."""
         if not penalty_time_step_s(model, dt) < dt:
             return False
+        v = self._views(model, state, part)
         if sweep == 0:
-            self._lambda[:] = 0.0
-        implicit_normal_correction(part.normal, self.normal_stiffness, self.push,
-                                   model.node_mass, model.node_free, self._direction,
-                                   part.velocity_m_per_s, dt, self._lambda, state.node_x,
-                                   state.node_v, part.force_along, part.tool_work,
-                                   state.node_ext_work, part.damping_loss)
+            v.lam[:] = 0.0
+        implicit_normal_correction(v.normal, v.normal_stiffness, v.push, v.mass, v.free,
+                                   self._direction, part.velocity_m_per_s, dt, v.lam, v.x,
+                                   v.v, v.force_along, v.tool_work, v.ext_work,
+                                   v.damping_loss)
         return True

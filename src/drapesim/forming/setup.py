@@ -186,11 +186,17 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     mu_punch = config.process.friction_punch_fabric
     mu_punch = mu_tool if mu_punch is None else mu_punch
 
-    def tool_contact(tool, mu=mu_tool):
-        return ToolContact(tool, mu, n, node_area_m2=node_area, compaction=law)
-
     e_off = np.cumsum([0] + [m.element_count for m in meshes])
     n_off = np.cumsum([0] + [m.node_count for m in meshes])
+    # the punch and the blank holder come from above, onto ply 1; the die lies under
+    # the last ply: each tool touches the outer ply on its side only
+    top_ply = (int(n_off[0]), int(n_off[1]))
+    bottom_ply = (int(n_off[-2]), int(n_off[-1]))
+
+    def tool_contact(tool, nodes, mu=mu_tool):
+        return ToolContact(tool, mu, n, node_area_m2=node_area, compaction=law,
+                           nodes=nodes)
+
     ply_pairs = []
     for k in range(len(meshes) - 1):
         # ply k lies above ply k + 1: a slave above its master sits on the master's
@@ -208,8 +214,8 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 geometry_margin_m=(GEOMETRY_MARGIN * t if num.contact_geometry_every > 1
                                    else 0.0)))
     stage = FormingStage(
-        punch=tool_contact(punch, mu_punch), lower=tool_contact(lower),
-        upper=tool_contact(upper), contact_offset_m=0.5 * t, alpha=num.contact_penalty,
+        punch=tool_contact(punch, top_ply, mu_punch), lower=tool_contact(lower, bottom_ply),
+        upper=tool_contact(upper, top_ply), contact_offset_m=0.5 * t, alpha=num.contact_penalty,
         damping=num.contact_damping, ply_pairs=ply_pairs,
         plyply_alpha=num.plyply_contact_penalty, stick_alpha=num.contact_stick_penalty,
         implicit_sweeps=implicit_sweeps(num, factor))

@@ -725,7 +725,7 @@ def scatter_plyply(slave_nodes, master_elem_nodes, master_node_lo, master_node_h
 def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_x, node_v, node_mass,
                              offset, penalty_alpha, dt, penalty_dt, contact_elems,
                              contact_force, contact_weights, contact_normal, slot_lambda,
-                             slave_impulse, slot_impulse):
+                             slot_inverse_mass, slave_impulse, slot_impulse):
     """The ply–ply penalty made linearly implicit in the normal direction, after the
     explicit update (velocities at n+½ from plyply_contact's forces at n): per slot j
     of slave s, the impulse [N·s] that takes the normal relative velocity
@@ -751,6 +751,9 @@ def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_x, node_v, nod
     and what linearised backward Euler dissipates besides (second order in Δt·u) is
     the scheme's error, which the energy balance shows.
 
+    ``slot_inverse_mass`` [s, MAX_ACTIVE] (1/kg): 1/m_j of every slot in use, from
+    slot_inverse_masses of the current slots (fixed between two geometry updates).
+
     Outputs: slot_impulse [s, MAX_ACTIVE, 3] (this sweep's, on the slave from slot j;
     the master nodes take −w_a of it) and slave_impulse [s, 3] (their sum), for
     scatter_plyply_lists and apply_impulses. Slot arrays as plyply_contact left them
@@ -771,8 +774,7 @@ def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_x, node_v, nod
             if c < 0 or not _slot_engaged(master_elem_nodes, contact_force, contact_weights,
                                           contact_normal, node_x, offset, n, s, j, c):
                 continue
-            total += kp * dt * dt * _slot_inverse_mass(master_elem_nodes, contact_weights,
-                                                       node_mass, m_s, s, j, c)
+            total += kp * dt * dt * slot_inverse_mass[s, j]
         if total == 0.0:
             continue
         for j in range(MAX_ACTIVE):
@@ -858,6 +860,21 @@ def _slot_engaged(master_elem_nodes, contact_force, contact_weights, contact_nor
                              offset, n, s, j, c) > 0.0
 
 
+@njit(parallel=True, cache=True)
+def slot_inverse_masses(slave_nodes, master_elem_nodes, node_mass, contact_elems,
+                        contact_weights, out):
+    """1/m_j = 1/m_s + Σ_a w_a²/m_a of every slot in use [s, MAX_ACTIVE] (1/kg; unused
+    slots untouched): the reduced masses of plyply_implicit_impulses, which depend on the
+    slots' weights only and so are computed once per geometry update."""
+    for s in prange(slave_nodes.shape[0]):
+        m_s = node_mass[slave_nodes[s]]
+        for j in range(MAX_ACTIVE):
+            c = contact_elems[s, j]
+            if c >= 0:
+                out[s, j] = _slot_inverse_mass(master_elem_nodes, contact_weights, node_mass,
+                                               m_s, s, j, c)
+
+
 @njit(cache=True, inline="always")
 def _slot_inverse_mass(master_elem_nodes, contact_weights, node_mass, m_s, s, j, c):
     """1/m_j = 1/m_s + Σ_a w_a²/m_a of slot j [1/kg]."""
@@ -873,6 +890,43 @@ def _slot_velocity(master_elem_nodes, contact_weights, contact_normal, node_v, n
     """Normal relative velocity n̂_j·(v_s − Σ_a w_a·v_a) of slot j [m/s]."""
     return _slot_normal_part(master_elem_nodes, contact_weights, contact_normal, node_v, n,
                              s, j, c)
+
+
+@njit(parallel=True, cache=True)
+def apply_plyply_impulses(slave_nodes, master_node_lo, node_start, entry_slot, entry_weight,
+                          slave_impulse, slot_impulse, node_mass, node_free, dt, node_x,
+                          node_v):
+    """scatter_plyply_lists of the impulses into a zeroed node array followed by
+    apply_impulses, in one kernel and without the node array: each slave node takes its
+    own impulse [s, 3] (N·s), each master node the sum of −w_a·J of its entries in
+    slave order, and the free ones among them are kicked, v ← v + J/m, x ← x + Δt·J/m.
+    The slaves and the master nodes of one pass are different plies' nodes, so every
+    node is kicked once, with the same sums as the two kernels give, bitwise."""
+    for s in prange(slave_nodes.shape[0]):
+        n = slave_nodes[s]
+        jx = slave_impulse[s, 0]
+        jy = slave_impulse[s, 1]
+        jz = slave_impulse[s, 2]
+        if (jx == 0.0 and jy == 0.0 and jz == 0.0) or node_free[n] == 0:
+            continue
+        inv = 1.0 / node_mass[n]
+        kick_node(node_x, node_v, n, jx * inv, jy * inv, jz * inv, dt)
+    impulse = slot_impulse.reshape((-1, 3))
+    for i in prange(node_start.shape[0] - 1):
+        m = master_node_lo + i
+        jx = 0.0
+        jy = 0.0
+        jz = 0.0
+        for k in range(node_start[i], node_start[i + 1]):
+            slot = entry_slot[k]
+            w = entry_weight[k]
+            jx -= w * impulse[slot, 0]
+            jy -= w * impulse[slot, 1]
+            jz -= w * impulse[slot, 2]
+        if (jx == 0.0 and jy == 0.0 and jz == 0.0) or node_free[m] == 0:
+            continue
+        inv = 1.0 / node_mass[m]
+        kick_node(node_x, node_v, m, jx * inv, jy * inv, jz * inv, dt)
 
 
 @njit(parallel=True, cache=True)
