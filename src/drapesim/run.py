@@ -27,9 +27,13 @@ import numpy as np
 
 from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint, text_digest, write_checkpoint
 from drapesim.errors import InputError
+from drapesim.provenance import code_version
 
 FAILURE_NAME = "failure.json"
 """The diagnostic of a run stopped as unstable."""
+
+UNKNOWN_CODE = {"version": None, "kernel_sources": None, "commit": None, "modified": None}
+"""The code record of a session that a checkpoint of an older version did not keep."""
 
 
 def inputs_digest(out: Path, names) -> str:
@@ -50,6 +54,16 @@ class Harness:
         self.payload = payload
         self.earlier_wall_s = earlier_wall_s
         self.wall0 = time.perf_counter()
+        self.code: list[dict] = [code_version()]
+        """The code of each session of the run, in order (drapesim.provenance)."""
+
+    def resume_from(self, meta: dict) -> None:
+        """Continue the account of a run resumed from a checkpoint's ``meta``: its wall
+        time and its sessions' code, this session's appended (a checkpoint written
+        before the record existed counts as one session of unknown code)."""
+        self.earlier_wall_s = float(meta["run_wall_s"])
+        earlier = meta.get("code") or [UNKNOWN_CODE]
+        self.code = [*earlier, code_version()]
 
     def wall_s(self) -> float:
         """Wall time of the run so far, every session counted (s)."""
@@ -64,7 +78,7 @@ class Harness:
         meta = {"kind": self.kind, "reason": reason, "inputs_sha256": self.inputs_sha256,
                 "threads": numba.get_num_threads(), "solver": scalars,
                 "control": solver.control.describe(), **extra_meta,
-                "run_wall_s": self.wall_s()}
+                "run_wall_s": self.wall_s(), "code": self.code}
         return write_checkpoint(self.out / CHECKPOINT_NAME, arrays, meta)
 
     def attach(self, solver, *, at_steps=(), every_min: float = 0.0,
@@ -118,7 +132,8 @@ class Harness:
         exc.kept = [str(self.out / k) for k in kept]
         exc.last_good = last_good
         write_json(self.out / FAILURE_NAME, {**exc.diagnostic(), **(extra or {}),
-                                             "last_good": last_good, "kept": kept})
+                                             "last_good": last_good, "kept": kept,
+                                             "code": self.code})
 
     def complete(self) -> None:
         """The run is complete: its checkpoint is no longer needed."""

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drapesim.errors import InputError
+from drapesim.provenance import code_label
 
 SWEEP_CSV = "sweep.csv"
 
@@ -105,7 +106,9 @@ def headline(summary: dict) -> dict:
     row = {"wall_s": round(summary["wall_s"], 2),
            "kinetic_to_internal_max_percent": _rounded(
                summary["energy"]["kinetic_to_internal_max_percent"], 3),
-           "balance_error_percent": _rounded(summary["energy"]["balance_error_percent"], 4)}
+           "balance_error_percent": _rounded(summary["energy"]["balance_error_percent"], 4),
+           # which code each session of the run ran on (a resumed member: several)
+           "code": " then ".join(code_label(r) for r in summary.get("code", []))}
     for frame in summary["frames"]:
         label = f"{frame['punch_mm']:g}mm"
         row[f"max_positive_shear_deg_{label}"] = round(

@@ -16,7 +16,8 @@ from drapesim.materials import load_material
 from drapesim.scenarios import picture_frame as pf
 from drapesim.solver import ExplicitSolver, RunInterrupted
 
-TIMING_KEYS = {"wall_s", "solver_wall_s", "ns_per_element_cycle", "resumed"}
+TIMING_KEYS = {"wall_s", "solver_wall_s", "ns_per_element_cycle", "resumed", "code"}
+"""Keys a resumed run may differ in (code: one record per session)."""
 OPTIONS = {"element_size_mm": 4.375, "max_displacement_mm_": 20.0, "ramp_rate_per_s": 1000.0,
            "samples": 60}
 """A coarse, fast test (a few thousand steps): what is checked is the resume, not the
@@ -61,6 +62,7 @@ def test_an_interrupted_picture_frame_resumes_to_the_uninterrupted_result(tmp_pa
     assert resumed["resumed"] is True and not (cut / "checkpoint.npz").exists()
     assert {k: v for k, v in resumed.items() if k not in TIMING_KEYS} == \
         {k: v for k, v in full.items() if k not in TIMING_KEYS}
+    assert len(resumed["code"]) == 2 and len(full["code"]) == 1
     for name in ("curve.csv", "picture_frame.toml", "material.toml"):
         assert (cut / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
     import meshio

@@ -20,7 +20,8 @@ from drapesim.solver import ExplicitSolver
 
 from .test_solver import _vibrating_ply
 
-TIMING_KEYS = {"wall_s", "ns_per_element_cycle", "resumed"}
+TIMING_KEYS = {"wall_s", "ns_per_element_cycle", "resumed", "code"}
+"""Keys a resumed run may differ in (code: one record per session)."""
 
 
 def _form(args, cwd):
@@ -98,7 +99,13 @@ def test_sigint_writes_a_checkpoint_and_resume_equals_an_uninterrupted_run(
     assert "resumed from a checkpoint" in out
     assert not (cut / "checkpoint.npz").exists(), "a complete run drops its checkpoint"
     _same_outputs(tmp_path / "full", cut)
-    assert json.loads((cut / "summary.json").read_text())["resumed"] is True
+    summary = json.loads((cut / "summary.json").read_text())
+    assert summary["resumed"] is True
+    # two sessions, each on this code; the uninterrupted run had one
+    from drapesim.provenance import code_version
+    assert summary["code"] == [code_version(), code_version()]
+    assert json.loads((tmp_path / "full" / "summary.json").read_text())["code"] == [
+        code_version()]
 
 
 def test_resume_of_a_complete_run_is_refused(tmp_path, tiny_forming_config):

@@ -133,7 +133,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
     if checkpoint is not None:
         arrays, meta = checkpoint
         _restore(out, solver, su, recorder, arrays, meta, n_steps)
-        harness.earlier_wall_s = float(meta["run_wall_s"])
+        harness.resume_from(meta)
     ck = config.checkpoint
     harness.attach(solver, at_steps=frame_steps if ck.at_frames else (),
                    every_min=ck.every_min, resumed=checkpoint is not None)
@@ -191,6 +191,7 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
         "ply_materials": [f.name for f in su.ply_fabrics],
         "punch": su.stage.punch.tool.shape.description,
         "resumed": checkpoint is not None,
+        "code": harness.code,
         "peak_punch_force_N": float(forces_N[peak]),
         "peak_punch_force_at_mm": float(punch[peak]),
         "energy": {

@@ -435,7 +435,7 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
                 + ["stats.energies", "records"], "solver", path)
         solver.restore(arrays, meta["solver"])
         records.extend(FrameSample(*(float(v) for v in row)) for row in arrays["records"])
-        harness.earlier_wall_s = float(meta["run_wall_s"])
+        harness.resume_from(meta)
     harness.attach(solver, every_min=options["every_min"], resumed=checkpoint is not None)
     try:
         with harness.signals(solver):
@@ -495,6 +495,7 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
         "ns_per_element_cycle": stats.ns_per_element_cycle(su.model.element_count),
         "threads": numba.get_num_threads(),
         "resumed": checkpoint is not None,
+        "code": harness.code,
         "rmse_percent": rmse,
         "max_shear_rad": float(g[np.argmax(np.abs(g))]),
         "energy_balance_error_percent": ratios["balance_error_percent"],
