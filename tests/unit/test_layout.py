@@ -26,6 +26,9 @@ FORBIDDEN = {
                    "model", "cli", "api"),
     "part": ("forming", "scenarios", "contact", "control", "solver", "state", "model",
              "massmatrix", "cli", "api"),
+    "provenance": ("kernels", "contact", "forming", "scenarios", "solver", "state",
+                   "model", "control", "run", "materials", "config", "post", "io", "cli",
+                   "api", "sweep"),
 }
 
 
