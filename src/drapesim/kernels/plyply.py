@@ -756,7 +756,7 @@ def plyply_implicit_impulses(slave_nodes, master_elem_nodes, node_x, node_v, nod
 
     Outputs: slot_impulse [s, MAX_ACTIVE, 3] (this sweep's, on the slave from slot j;
     the master nodes take −w_a of it) and slave_impulse [s, 3] (their sum), for
-    scatter_plyply_lists and apply_impulses. Slot arrays as plyply_contact left them
+    apply_plyply_impulses. Slot arrays as plyply_contact left them
     at this step."""
     for s in prange(slave_nodes.shape[0]):
         n = slave_nodes[s]
