@@ -163,6 +163,18 @@ class Model:
     selective_mass: object = None
     """drapesim.massmatrix.SelectiveMass where selective mass scaling lengthens the step
     (the update then solves with its mass matrix), else None (lumped masses)."""
+    elem_neighbour: np.ndarray | None = None
+    """The element across each of an element's edges within its ply (−1: none or no
+    shear stiffness), shape [m, 4] int64; None where no ply has a shear-gradient
+    stiffness (the material's ``shear_gradient_N_m``)."""
+    elem_neighbour_weight: np.ndarray | None = None
+    """w = D·L_edge/d_centres [J] of each of those edges (D of the ply's material, the
+    reference edge length over the distance of the two element centres), shape [m, 4]:
+    the shear-gradient energy is ½·Σ_edges w·(γ_e − γ_f)²."""
+
+    @property
+    def has_shear_gradient(self) -> bool:
+        return self.elem_neighbour is not None
 
     @property
     def long_step(self) -> bool:
@@ -238,6 +250,41 @@ def element_critical_steps(geom: ElementGeometry, yarn_weight: np.ndarray,
     hg_term = hg_stiffness * np.sum(geom.elem_hg_vector**2, axis=1)
     omega2 = 4.0 / (areal_density * geom.elem_area0) * (yarn_term + hg_term)
     return 2.0 / np.sqrt(omega2)
+
+
+def element_neighbours(node_X: np.ndarray, elem_nodes: np.ndarray,
+                       elem_shear_weight: np.ndarray,
+                       elem_stiffness_N_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Edge neighbours of 4-node elements and the weights of the shear-gradient energy.
+
+    Returns (neighbour [m, 4] int64, weight [m, 4] J): across edge k (corners k, k+1)
+    the element sharing both its nodes, or −1 at a boundary, where either element has
+    no shear stiffness, or where the two have no gradient stiffness; weight
+    D·L_edge/d_centres with D the mean of the two elements' ``elem_stiffness_N_m`` [m]
+    and lengths in the reference configuration.
+    """
+    m = elem_nodes.shape[0]
+    a = elem_nodes.reshape(-1)
+    b = np.roll(elem_nodes, -1, axis=1).reshape(-1)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    order = np.lexsort((hi, lo))
+    same = (lo[order][1:] == lo[order][:-1]) & (hi[order][1:] == hi[order][:-1])
+    first, second = order[:-1][same], order[1:][same]
+    neighbour = np.full(4 * m, -1, dtype=np.int64)
+    neighbour[first] = second // 4
+    neighbour[second] = first // 4
+    neighbour = neighbour.reshape(m, 4)
+    centre = node_X[elem_nodes].mean(axis=1)
+    edge = node_X[np.roll(elem_nodes, -1, axis=1)] - node_X[elem_nodes]  # [m, 4, 3]
+    length = np.linalg.norm(edge, axis=2)
+    other = np.where(neighbour >= 0, neighbour, np.arange(m)[:, None])
+    distance = np.linalg.norm(centre[other] - centre[:, None, :], axis=2)
+    stiffness = 0.5 * (elem_stiffness_N_m[:, None] + elem_stiffness_N_m[other])
+    keep = ((neighbour >= 0) & (elem_shear_weight[:, None] > 0)
+            & (elem_shear_weight[other] > 0) & (stiffness > 0.0))
+    neighbour[~keep] = -1
+    weight = np.where(keep, stiffness * length / np.where(keep, distance, 1.0), 0.0)
+    return neighbour, np.ascontiguousarray(weight)
 
 
 def check_yarn_modulus_factor(fabric: Fabric, factor: float, field: str) -> None:
@@ -365,11 +412,18 @@ def build_model(meshes: list[PlyMesh], fabric: Fabric, *,
         reference_step = float(safety * crit_true.min())
         if target_time_step_s is not None:
             reference_step = min(reference_step, target_time_step_s)
+    shear_weight = (yarn_w.min(axis=1) > 0).astype(float)
+    neighbour = neighbour_weight = None
+    gradient = np.array([f.shear_gradient_N_m for f in fabrics])[elem_ply]
+    if np.any(gradient > 0.0):
+        neighbour, neighbour_weight = element_neighbours(node_X, elem_nodes, shear_weight,
+                                                         gradient)
     return Model(
+        elem_neighbour=neighbour, elem_neighbour_weight=neighbour_weight,
         fabric=fabric, node_X=node_X, node_mass=node_mass, node_free=node_free,
         node_corner_ptr=ptr, node_corner_index=idx, elem_nodes=elem_nodes, elem_G=elem_G,
         elem_ply=elem_ply, elem_yarn_weight=yarn_w,
-        elem_shear_weight=(yarn_w.min(axis=1) > 0).astype(float),
+        elem_shear_weight=shear_weight,
         elem_area0=geom.elem_area0, elem_dNdG=geom.elem_dNdG,
         elem_hg_vector=geom.elem_hg_vector, elem_hg_stiffness=hg_k,
         elem_viscosity=viscosity, bulk_viscosity=bulk_viscosity,

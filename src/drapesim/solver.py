@@ -26,7 +26,13 @@ from drapesim.control import fill_identity
 from drapesim.criteria import QualityLimits  # noqa: F401 (re-exported)
 from drapesim.errors import InputError
 from drapesim.kernels.integrate import advance_affine, gather_and_advance, kinetic_energy
-from drapesim.kernels.membrane import FLAG_COLLAPSED, element_fields, membrane_corner_forces
+from drapesim.kernels.membrane import (
+    FLAG_COLLAPSED,
+    element_fields,
+    membrane_corner_forces,
+    shear_angles,
+    shear_gradient_moments,
+)
 from drapesim.kernels.quality import (
     element_corner_quality,
     fastest_node,
@@ -320,6 +326,11 @@ class ExplicitSolver:
         self._initial_J = 0.0
         self._laws = model.law_slices()
         """(first element, end, law_args) per run of plies of one material."""
+        m_count = model.element_count
+        self._gradient_gamma = np.zeros(m_count)
+        self._gradient_moment = np.zeros(m_count)
+        """Shear-gradient moments [J/m²] (all zero without a gradient stiffness)."""
+        self._gradient_energy = np.zeros(m_count)
         self._element_rows()
         self._nodes = np.ascontiguousarray(control.prescribed_nodes, dtype=np.int64)
         self._ref = np.ascontiguousarray(control.prescribed_reference, dtype=np.float64)
@@ -334,9 +345,20 @@ class ExplicitSolver:
         s, m = self.state, self.model
         if s.mass_matrix is not None:  # rebuilt every few steps (massmatrix)
             s.mass_matrix.prepare(s.step, s.node_x)
+        if m.has_shear_gradient:
+            self.shear_gradient()
         for rows, law, corner_force in self._membrane_calls:
             membrane_corner_forces(s.node_x, s.node_v, *rows, self.dt,
                                    m.hourglass_out_of_plane, *law, corner_force)
+
+    def shear_gradient(self) -> None:
+        """The shear-gradient moments and energies at the current positions (they couple
+        neighbouring elements, so every γ is needed before any element's forces)."""
+        s, m = self.state, self.model
+        shear_angles(s.node_x, m.elem_nodes, m.elem_dNdG, self._gradient_gamma)
+        shear_gradient_moments(self._gradient_gamma, m.elem_area0, m.elem_neighbour,
+                               m.elem_neighbour_weight, self._gradient_moment,
+                               self._gradient_energy)
 
     def _element_rows(self) -> None:
         """Per run of plies of one material, the rows of the element arrays that the
@@ -354,7 +376,8 @@ class ExplicitSolver:
             self._membrane_calls.append((rows(
                 m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
                 m.elem_hg_stiffness, m.elem_viscosity, m.elem_yarn_weight,
-                m.elem_shear_weight, s.elem_gamma_max, s.elem_dissipation,
+                m.elem_shear_weight, self._gradient_moment, s.elem_gamma_max,
+                s.elem_dissipation,
                 s.elem_viscous_work, s.elem_flag), law, *rows(s.corner_force)))
             self._field_calls.append((rows(
                 m.elem_nodes, m.elem_area0, m.elem_dNdG, m.elem_hg_vector,
@@ -407,6 +430,10 @@ class ExplicitSolver:
         for rows, law, outputs in self._field_calls:
             element_fields(s.node_x, *rows, self.model.hourglass_out_of_plane, *law,
                            *outputs)
+        if self.model.has_shear_gradient:
+            # the gradient energy at these positions, half of each edge's to each side
+            self.shear_gradient()
+            self.fields.stored_J += self._gradient_energy
 
     def output_step(self) -> EnergySample:
         """One step that also samples fields and energies at its start time t_n."""

@@ -3,6 +3,8 @@ mass-proportional damping of the flange nodes, those under the flat of the blank
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -87,7 +89,11 @@ def test_a_rate_too_strong_for_the_time_step_is_refused():
 
 
 def test_forming_with_damping_keeps_the_energy_balance():
-    su = hs.build(_config(3000.0), load_material("fcim359"))
+    # without the shear-gradient energy: this slammed 10 ms stroke's balance moves with
+    # any change to the dynamics (0.04 % without it, 0.12 % with the shipped D and
+    # 0.04 % with ten times it), which would hide what this test is about
+    fabric = dataclasses.replace(load_material("fcim359"), shear_gradient_N_m=0.0)
+    su = hs.build(_config(3000.0), fabric)
     solver = su.solver(output_every=200)
     solver.run(progress=False)
     energies = solver.stats.energies

@@ -13,6 +13,12 @@ forces are the exact gradient ∂W_e/∂x_a (tests check it by finite difference
                                                      + dNdG[1,a]·(q_t × a1))]
     v_i = T_i·â_i + F_norm(γ)·(â_j − sin γ·â_i)/λ_i,   s = q·n,   J = |a1 × a2|
 
+Where the material has a shear-gradient stiffness D, the ply also stores
+W_grad = ½·Σ_edges w·(γ_e − γ_f)² over the element edges it shares (w = D·L/d, the
+finite-volume form of ½·D·∫|∇γ|²dA). Its derivative ∂W_grad/∂γ_e couples neighbours, so
+:func:`shear_gradient_moments` computes it from every element's γ first and the force
+kernel adds it, divided by A0, to the shear law's moment C.
+
 Kernels write per-element corner forces; kernels.integrate.gather_and_advance sums them
 per node through a fixed node→corner list, so the assembly is race-free and gives
 bitwise the same result for any thread count.
@@ -58,7 +64,8 @@ def _stitch_virgin_energy(gamma, stitch):
 @njit(parallel=True, cache=True, fastmath={"contract"})
 def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
                            elem_hg_stiffness, elem_viscosity, elem_yarn_weight,
-                           elem_shear_weight, elem_gamma_max, elem_dissipation,
+                           elem_shear_weight, elem_gradient_moment, elem_gamma_max,
+                           elem_dissipation,
                            elem_viscous_work, elem_flag, dt, hg_out_of_plane,
                            tension_stiffness, compression_ratio, poly, stitch, table_x,
                            table_y, table_d, lock, corner_force):
@@ -71,7 +78,9 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
     bulk viscosity T_v = elem_viscosity·ε̇ (N/m) acts on; ``dt`` the step (s);
     ``hg_out_of_plane`` β: the share of the hourglass stiffness kept for the
     out-of-plane hourglass (0: free, as a membrane; a small β regularises element-scale
-    zigzag wrinkles where contact acts on both faces)."""
+    zigzag wrinkles where contact acts on both faces). ``elem_gradient_moment`` [m]
+    (J/m²): ∂W_grad/∂γ_e / A0 of the shear-gradient energy (:func:`shear_gradient_moments`),
+    added to the shear law's moment C; zeros where the material has none."""
     m = elem_nodes.shape[0]
     onset = stitch[STITCH_ONSET]
     failure = stitch[STITCH_FAILURE]
@@ -178,6 +187,10 @@ def membrane_corner_forces(node_x, node_v, elem_nodes, elem_area0, elem_dNdG, el
                 gm = gamma
             fn = elem_shear_weight[e] * shear_fnorm(gamma, gm, poly, stitch, table_x,
                                                     table_y, table_d, lock)
+            grad = elem_gradient_moment[e]
+            if grad != 0.0:
+                # a moment adds to F_norm as moment / cos γ (C = F_norm·cos γ)
+                fn += grad / math.sqrt(1.0 - s * s)
             c1 = fn * r1
             c2 = fn * r2
             v1x += c1 * (u2x - s * u1x)
@@ -333,3 +346,42 @@ def element_fields(node_x, elem_nodes, elem_area0, elem_dNdG, elem_hg_vector,
         sn = (qx * nx + qy * ny + qz * nz) / jac if jac > 0.0 else 0.0
         q2 = qx * qx + qy * qy + qz * qz
         out_hourglass[e] = 0.5 * elem_hg_stiffness[e] * (q2 - (1.0 - hg_out_of_plane) * sn * sn)
+
+
+@njit(parallel=True, cache=True)
+def shear_angles(node_x, elem_nodes, elem_dNdG, out_gamma):
+    """Signed shear angle γ [rad] of every element at its centre into ``out_gamma`` [m],
+    with the clamp and the arcsine of :func:`membrane_corner_forces`."""
+    for e in prange(elem_nodes.shape[0]):
+        a1x, a1y, a1z, a2x, a2y, a2z = yarn_vectors(node_x, elem_nodes, elem_dNdG, e)
+        s = ((a1x * a2x + a1y * a2y + a1z * a2z)
+             / math.sqrt((a1x * a1x + a1y * a1y + a1z * a1z)
+                         * (a2x * a2x + a2y * a2y + a2z * a2z)))
+        s = min(max(s, -_MAX_SIN), _MAX_SIN)
+        out_gamma[e] = arcsine(s)
+
+
+@njit(parallel=True, cache=True)
+def shear_gradient_moments(elem_gamma, elem_area0, elem_neighbour, elem_neighbour_weight,
+                           out_moment, out_energy):
+    """The shear-gradient energy W_grad = ½·Σ_edges w·(γ_e − γ_f)² and its moments.
+
+    ``elem_neighbour`` [m, 4]: the element across each edge (−1: none),
+    ``elem_neighbour_weight`` [m, 4] (J): w = D·L_edge/d_centres of that edge (the
+    finite-volume form of ½·D·∫|∇γ|²dA, D in N·m), the same from both sides. Writes
+    ``out_moment`` [m] = ∂W_grad/∂γ_e / A0_e (J/m²) and ``out_energy`` [m] (J), each
+    element holding half of each of its edges' energy.
+    """
+    for e in prange(elem_gamma.shape[0]):
+        g = elem_gamma[e]
+        moment = 0.0
+        energy = 0.0
+        for k in range(4):
+            f = elem_neighbour[e, k]
+            if f >= 0:
+                w = elem_neighbour_weight[e, k]
+                d = g - elem_gamma[f]
+                moment += w * d
+                energy += w * d * d
+        out_moment[e] = moment / elem_area0[e]
+        out_energy[e] = 0.25 * energy

@@ -52,6 +52,8 @@ def fabric_from_dict(data: dict, path: Path | None = None) -> Fabric:
         compression_ratio=doc.tension.compression_ratio,
         source_file=str(path) if path is not None else None,
         compaction=_compaction_law(doc, path),
+        shear_gradient_N_m=(doc.shear_gradient.stiffness_N_mm * 1e-3
+                            if doc.shear_gradient is not None else 0.0),
     )
 
 
@@ -104,6 +106,8 @@ def fabric_to_dict(fabric: Fabric) -> dict:
                 fabric.compaction.reference_fibre_volume_fraction,
             "reference_pressure_kPa": fabric.compaction.reference_pressure_Pa * 1e-3,
             "exponent": fabric.compaction.exponent}} if fabric.compaction else {}),
+        **({"shear_gradient": {"stiffness_N_mm": fabric.shear_gradient_N_m * 1e3}}
+           if fabric.shear_gradient_N_m > 0.0 else {}),
     }
 
 

@@ -238,6 +238,11 @@ class Fabric:
     source_file: str | None = None
     compaction: CompactionLaw | None = None
     """Through-thickness response; None: the tools meet the ply as a stiff penalty."""
+    shear_gradient_N_m: float = 0.0
+    """D [N·m = J] of the shear-gradient energy ½·D·|∇γ|² per reference area (∇ along
+    the ply): the in-plane bending rigidity of the yarns, which keeps the shear from
+    changing within less than about √(D/G) (G the shear law's tangent stiffness);
+    0: none (a plain membrane, whose shear may jump from one element to the next)."""
 
     @property
     def tension_stiffness_N_per_m(self) -> float:

@@ -84,6 +84,13 @@ class CompactionSection(_Strict):
         return self
 
 
+class ShearGradientSection(_Strict):
+    """The shear-gradient energy ½·D·|∇γ|² (materials.base.Fabric.shear_gradient_N_m)."""
+
+    stiffness_N_mm: float = Field(ge=0.0, le=1e4,
+                                  description="D in N·mm (mJ): in-plane yarn bending")
+
+
 class MaterialFile(_Strict):
     name: str = Field(min_length=1)
     description: str = ""
@@ -92,3 +99,4 @@ class MaterialFile(_Strict):
     tension: TensionSection
     shear: Annotated[NcfShear | WovenShear | TabulatedShear, Field(discriminator="law")]
     compaction: CompactionSection | None = None
+    shear_gradient: ShearGradientSection | None = None
