@@ -700,6 +700,14 @@ def material(
     else:
         _out.print("  compaction: none (the tools meet the ply as a stiff penalty)",
                    markup=False)
+    if fab.shear_gradient_N_m > 0.0:
+        # the length over which the shear may change, at the law's initial stiffness
+        g0 = float(fab.shear.moment(1e-4) - fab.shear.moment(-1e-4)) / 2e-4
+        _out.print(f"  shear gradient: D = {fab.shear_gradient_N_m * 1e3:g} N·mm "
+                   f"(√(D/G₀) = {np.sqrt(fab.shear_gradient_N_m / g0) * 1e3:.2g} mm)",
+                   markup=False)
+    else:
+        _out.print("  shear gradient: none (a plain membrane)", markup=False)
 
 
 def main() -> None:

@@ -58,8 +58,9 @@ def calibrate(manifest_path: Path) -> Calibration:
     base = load_material(base_path if base_spec.endswith(".toml") else base_spec)
     fabric = replace(base, name=campaign.fabric.name, shear=dec.law, source_file=None,
                      description=(f"calibrated by drapesim {__version__} from "
-                                  f"{campaign.manifest_path.name}; tension, thickness and "
-                                  f"density from '{base.name}'"))
+                                  f"{campaign.manifest_path.name}; tension, thickness, "
+                                  f"density, compaction and shear gradient from "
+                                  f"'{base.name}'"))
     return Calibration(campaign, tests, averages, dec, fabric)
 
 

@@ -46,8 +46,9 @@ class FabricSection(_Strict):
     name: str = Field(default="calibrated", min_length=1)
     base_material: str = Field(
         default="fcim359",
-        description="material (name or file) whose tension, thickness and density the "
-                    "calibrated material keeps: the picture frame measures shear only")
+        description="material (name or file) whose tension, thickness, density, "
+                    "compaction and shear gradient the calibrated material keeps: the "
+                    "picture frame measures the shear law only")
 
 
 class Manifest(_Strict):
