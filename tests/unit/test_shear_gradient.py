@@ -10,7 +10,7 @@ import pytest
 from drapesim.materials import fabric_from_dict, fabric_to_dict, load_material
 from drapesim.mesh import PlyMesh
 from drapesim.model import build_model
-from drapesim.solver import ExplicitSolver, HeldNodes
+from tests.unit.test_membrane_kernel import energy_and_force
 
 D_N_M = 2e-3
 
@@ -36,16 +36,11 @@ def model_of(mesh, gradient_N_m=D_N_M, **kwargs):
 
 
 def energy_and_forces(model, x, gamma_max=0.0):
-    """Stored + hourglass energy [J] and node forces [N] at positions x [n, 3]."""
-    solver = ExplicitSolver(model, HeldNodes.of(model, [], 1.0))
-    solver.state.node_x[:] = x
-    solver.state.elem_gamma_max[:] = gamma_max
-    solver.internal_forces()
-    solver.evaluate_fields()
+    """Stored + hourglass energy [J], node forces [N] and the solver at positions x."""
+    energy, _, solver = energy_and_force(model, x, gamma_max)
     force = np.zeros_like(x)
     np.add.at(force, model.elem_nodes.ravel(),
               solver.state.corner_force.reshape(-1, 3))
-    energy = float(solver.fields.stored_J.sum() + solver.fields.hourglass_J.sum())
     return energy, force, solver
 
 
