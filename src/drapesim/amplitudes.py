@@ -31,22 +31,32 @@ def _quintic_coefficients(duration: float, end_value: float, end_rate: float,
 
 @dataclass(frozen=True)
 class GeometricRamp:
-    """Amplitude a(t) from 0 to 1 whose relative rate ȧ/a never exceeds ``rate_per_s``
-    once a has reached ``start_level``.
+    """Amplitude a(t) from 0 to 1 whose relative rate ρ = ȧ/a is ``rate_per_s`` when a
+    reaches ``start_level`` and from there grows no faster than (a/start_level)^q,
+    q = ``rate_exponent``.
 
-    Three C² pieces: a quintic from rest to ``start_level`` (ending with the exponential's
-    rate and acceleration), exponential growth a ∝ e^{R·t}, and a stop in which
-    d(ln a)/dt falls smoothly from R to 0 (so ȧ = ä = 0 at a = 1).
+    Three pieces, a ∈ C² (ρ continuous with its slope):
+    - a quintic from rest to ``start_level`` a₁, ending with the growth's rate and
+      acceleration;
+    - growth with dρ/dt = q·ρ², i.e. ρ = R·(a/a₁)^q: for q = 0 the exponential a ∝ e^{R·t},
+      for q > 0 a = a₁·(1 − q·R·t)^(−1/q);
+    - a stop from ``stop_level`` a₂ in which ρ falls smoothly from its growth value ρ₂
+      to 0 (so ȧ = ä = 0 at a = 1): ρ = ρ₂·(1 − S(u)) + m·u·(1 − u)³ over u ∈ [0, 1],
+      S the quintic smooth step and m = q·ρ₂²·τ the growth's slope of ρ carried on.
 
     Why: in a quasi-static run the kinetic energy scales with ȧ² and, for a material whose
     stored energy grows at least quadratically with the motion, the internal energy with
     a²; a motion with bounded ȧ/a keeps their ratio bounded with the least duration. The
-    plain smooth step needs about 2.4 times as long for the same ratio.
+    plain smooth step needs about 2.4 times as long for the same ratio. Where the stored
+    energy grows faster, as a^p with p > 2 (a forming run's does with p ≈ 3 to 5), the
+    ratio falls as a^(2q + 2 − p) and q > 0 holds it level: the same largest ratio in a
+    shorter motion.
     """
 
     rate_per_s: float
     start_level: float = 0.05
     stop_level: float = 0.8
+    rate_exponent: float = 0.0
 
     @property
     def start_duration_s(self) -> float:
@@ -54,11 +64,24 @@ class GeometricRamp:
 
     @property
     def growth_duration_s(self) -> float:
-        return math.log(self.stop_level / self.start_level) / self.rate_per_s
+        q, ratio = self.rate_exponent, self.stop_level / self.start_level
+        if q == 0.0:
+            return math.log(ratio) / self.rate_per_s
+        return (1.0 - ratio ** (-q)) / (q * self.rate_per_s)
+
+    @property
+    def stop_rate_per_s(self) -> float:
+        """ρ₂: the relative rate at which the stop begins."""
+        return self.rate_per_s * (self.stop_level / self.start_level) ** self.rate_exponent
 
     @property
     def stop_duration_s(self) -> float:
-        return 2.0 * math.log(1.0 / self.stop_level) / self.rate_per_s
+        # ln(1/a₂) = τ·∫ρ du = τ·(ρ₂/2 + m/20), m = q·ρ₂²·τ
+        q, rho, log_rise = self.rate_exponent, self.stop_rate_per_s, math.log(1.0 / self.stop_level)
+        if q == 0.0:
+            return 2.0 * log_rise / rho
+        a = q * rho * rho / 20.0
+        return (-0.5 * rho + math.sqrt(0.25 * rho * rho + 4.0 * a * log_rise)) / (2.0 * a)
 
     @property
     def duration_s(self) -> float:
@@ -69,7 +92,17 @@ class GeometricRamp:
         """Coefficients of the start quintic (computed once: the ramp is evaluated every
         step of a run)."""
         r, a1 = self.rate_per_s, self.start_level
-        return _quintic_coefficients(self.start_duration_s, a1, r * a1, r * r * a1)
+        # ä = a·(ρ̇ + ρ²) and ρ̇ = q·ρ² at the growth's start
+        return _quintic_coefficients(self.start_duration_s, a1, r * a1,
+                                     (1.0 + self.rate_exponent) * r * r * a1)
+
+    @functools.cached_property
+    def _stop(self) -> tuple[float, float, float]:
+        """(t₂, τ, m): the stop's start time, duration and slope coefficient."""
+        tau = self.stop_duration_s
+        rho = self.stop_rate_per_s
+        return (self.start_duration_s + self.growth_duration_s, tau,
+                self.rate_exponent * rho * rho * tau)
 
     def value_and_rate(self, time_s: float) -> tuple[float, float]:
         """a and da/dt [1/s] at ``time_s``."""
@@ -83,17 +116,27 @@ class GeometricRamp:
             value = ((((c[5] * t + c[4]) * t + c[3]) * t) * t) * t
             rate = (((5.0 * c[5] * t + 4.0 * c[4]) * t + 3.0 * c[3]) * t) * t
             return float(value), float(rate)
-        t2 = t1 + self.growth_duration_s
+        t2, tau, m = self._stop
+        q = self.rate_exponent
         if time_s < t2:
-            value = self.start_level * math.exp(r * (time_s - t1))
-            return value, r * value
-        tau = self.stop_duration_s
+            if q == 0.0:
+                value = self.start_level * math.exp(r * (time_s - t1))
+                return value, r * value
+            d = 1.0 - q * r * (time_s - t1)
+            value = self.start_level * d ** (-1.0 / q)
+            return value, r / d * value
+        rho = self.stop_rate_per_s
         u = min((time_s - t2) / tau, 1.0)
-        # d(ln a)/dt = R·(1 − S(u)): ln a = ln a2 + R·τ·∫_0^u (1 − S(w)) dw, with
-        # ∫_0^u S = u⁴(2.5 − 3u + u²)
+        # ln a = ln a₂ + τ·∫_0^u ρ: ∫_0^u S = u⁴(2.5 − 3u + u²),
+        # ∫_0^u w(1 − w)³ dw = u²/2 − u³ + 3u⁴/4 − u⁵/5
         integral = u - u**4 * (2.5 - 3.0 * u + u * u)
-        value = self.stop_level * math.exp(r * tau * integral)
-        return value, value * r * (1.0 - smooth_step(u))
+        if q == 0.0:
+            # (the ramp of the runs before q existed, operation for operation)
+            value = self.stop_level * math.exp(r * tau * integral)
+            return value, value * r * (1.0 - smooth_step(u))
+        bump = u * u * (0.5 + u * (-1.0 + u * (0.75 - 0.2 * u)))
+        value = self.stop_level * math.exp(tau * (rho * integral + m * bump))
+        return value, value * (rho * (1.0 - smooth_step(u)) + m * u * (1.0 - u) ** 3)
 
     def __call__(self, time_s: float) -> float:
         return self.value_and_rate(time_s)[0]

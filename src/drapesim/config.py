@@ -154,6 +154,16 @@ class ProcessSection(_Strict):
     punch_time_ms: float | None = Field(
         default=None, gt=0.0, description="duration of the punch stroke (time scaling); "
         "default: chosen for kinetic/internal energy below 5 %")
+    punch_ramp_start_level: float = Field(
+        default=0.05, gt=0.0, lt=1.0, description="share of the stroke that the punch "
+        "reaches from rest (a quintic start) before its relative speed u̇/u takes over "
+        "(amplitudes.GeometricRamp)")
+    punch_ramp_stop_level: float = Field(
+        default=0.5, gt=0.0, lt=1.0, description="share of the stroke from which the "
+        "punch slows down smoothly to rest at the end")
+    punch_ramp_rate_exponent: float = Field(
+        default=0.0, ge=0.0, le=2.0, description="q: between the start and stop levels "
+        "the relative speed u̇/u grows as (u/u_start)^q; 0 holds it constant")
 
     @field_validator("frames_mm")
     @classmethod
@@ -163,6 +173,12 @@ class ProcessSection(_Strict):
         if v[0] <= 0.0:
             raise ValueError("frames_mm must be positive")
         return v
+
+    @model_validator(mode="after")
+    def _ramp_levels(self):
+        if self.punch_ramp_stop_level <= self.punch_ramp_start_level:
+            raise ValueError("punch_ramp_stop_level must exceed punch_ramp_start_level")
+        return self
 
     @field_validator("blank_holder_force")
     @classmethod

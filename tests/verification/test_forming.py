@@ -219,3 +219,51 @@ def test_selective_mass_scaling_keeps_the_forming_answer():
     assert force_s == pytest.approx(force, rel=0.05)
     balance = [e.balance_error_percent for e in stats.energies]
     assert max(balance[20:]) < 2.5 and balance[-1] < 1.0
+
+
+DOME_MM = (15.0, 35.0)
+"""Reference radii of the annulus round the pole whose mean shear tells a pre-shear."""
+
+
+def _reference_case_at_10_mm(**changes):
+    """The reference case (two plies, the full 50 mm stroke, today's defaults) at 10 mm
+    elements, the punch twice as fast as its 250 ms (every shear statistic of
+    `summary.json` within 0.6° of the 250 ms run's, docs/validation.md). Returns, at
+    50 mm, ply 1's mean shear over the DOME_MM annulus and over the pole (degrees), and
+    per ply the share of its flange nodes (reference r > 60 mm) that a tool presses."""
+    cfg = FormConfig.model_validate({"mesh": {"element_size_mm": 10.0},
+                                     "process": {"punch_time_ms": 125.0}, **changes})
+    su = hs.build(cfg, load_material("fcim359"))
+    solver = su.solver(output_every=10**9)
+    solver.run(progress=False)
+    solver.evaluate_fields()
+    m, parts = su.model, solver.state.parts
+    shear = np.degrees(solver.fields.shear_rad)
+    centres = m.node_X[m.elem_nodes].mean(axis=1)
+    e0, e1 = su.ply_element_ranges[0]
+    r_mm = 1e3 * np.hypot(centres[e0:e1, 0], centres[e0:e1, 1])
+    dome = (r_mm >= DOME_MM[0]) & (r_mm <= DOME_MM[1])
+    pole = shear[e0:e1][r_mm <= 10.0]
+    pressed = parts["lower"].normal_force + parts["upper"].normal_force
+    r_node_mm = 1e3 * np.hypot(m.node_X[:, 0], m.node_X[:, 1])
+    flange_pressed = [float(np.mean(pressed[n0:n1][r_node_mm[n0:n1] > 60.0] > 0.0))
+                      for n0, n1 in su.ply_node_ranges]
+    return float(np.mean(shear[e0:e1][dome])), float(np.mean(pole)), flange_pressed
+
+
+def test_the_stack_does_not_pre_shear_over_the_punch():
+    # Issue 17: with a rigid platen resting on the stack's highest points the flange
+    # was pressed in patches, slipped, and late in the stroke the whole stack sheared
+    # negatively: at 50 mm the annulus r = 15–35 mm round the pole averaged −17.4°,
+    # the pole −13.6°, and 73 % of ply 1's flange carried a platen (this code with
+    # `fabric_compaction = false` and the flange damping of then, 1000 /s;
+    # docs/validation.md; this helper gives −17.5°, −13.4° and 27 / 39 % of the plies'
+    # flanges pressed by a tool). A pin-jointed net on the punch has zero mean shear
+    # over any annulus round the pole (a mirror in a yarn axis maps it onto itself and
+    # flips the sign of γ), and so should a ply whose dome follows the punch. With the
+    # fabric's compaction law the platens press nearly the whole flange (today: +0.8°,
+    # +7.4°, 90 / 94 %).
+    dome_deg, pole_deg, flange_pressed = _reference_case_at_10_mm()
+    assert abs(dome_deg) < 5.0
+    assert pole_deg > -5.0
+    assert min(flange_pressed) > 0.8

@@ -38,12 +38,16 @@ class PunchMotion:
     ramp: GeometricRamp
 
     @classmethod
-    def of_duration(cls, stroke_m: float, clamp_s: float, punch_s: float) -> PunchMotion:
+    def of_duration(cls, stroke_m: float, clamp_s: float, punch_s: float,
+                    start_level: float = PUNCH_START_LEVEL,
+                    stop_level: float = PUNCH_STOP_LEVEL,
+                    rate_exponent: float = 0.0) -> PunchMotion:
         """The motion whose punch phase (after clamping) lasts ``punch_s``."""
-        unit = GeometricRamp(1.0, PUNCH_START_LEVEL, PUNCH_STOP_LEVEL)
+        # the duration is 1/R times a number of the levels and q alone
+        unit = GeometricRamp(1.0, start_level, stop_level, rate_exponent)
         return cls(stroke_m, clamp_s,
-                   GeometricRamp(unit.duration_s / punch_s, PUNCH_START_LEVEL,
-                                 PUNCH_STOP_LEVEL))
+                   GeometricRamp(unit.duration_s / punch_s, start_level, stop_level,
+                                 rate_exponent))
 
     @property
     def duration_s(self) -> float:
@@ -57,9 +61,14 @@ class PunchMotion:
 
     def describe(self) -> dict:
         """The motion as plain numbers (drapesim.control)."""
-        return {"kind": "geometric_ramp", "stroke_m": self.stroke_m, "clamp_s": self.clamp_s,
-                "rate_per_s": self.ramp.rate_per_s, "start_level": self.ramp.start_level,
-                "stop_level": self.ramp.stop_level}
+        out = {"kind": "geometric_ramp", "stroke_m": self.stroke_m, "clamp_s": self.clamp_s,
+               "rate_per_s": self.ramp.rate_per_s, "start_level": self.ramp.start_level,
+               "stop_level": self.ramp.stop_level}
+        # (named only where it is not 0, so that the checkpoints of earlier runs, whose
+        # ramps had no exponent, still match the Control rebuilt from their config)
+        if self.ramp.rate_exponent:
+            out["rate_exponent"] = self.ramp.rate_exponent
+        return out
 
     def time_at(self, offset_m: float) -> float:
         """Inverse of offset_m (the ramp is monotone)."""

@@ -174,8 +174,10 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
     duration = punch_time_s(config)
     clamp_s = CLAMP_FRACTION * duration / (1 - CLAMP_FRACTION)
     travel = punch_table(config)
-    motion = (PunchMotion.of_duration(config.process.punch_stroke_mm * 1e-3, clamp_s,
-                                      duration) if travel is None
+    pr = config.process
+    motion = (PunchMotion.of_duration(pr.punch_stroke_mm * 1e-3, clamp_s, duration,
+                                      pr.punch_ramp_start_level, pr.punch_ramp_stop_level,
+                                      pr.punch_ramp_rate_exponent) if travel is None
               else TableMotion.of_table(travel, clamp_s))
     table = np.array(config.process.blank_holder_force, dtype=float)
     mu_tool = config.process.friction_tool_fabric
