@@ -38,6 +38,8 @@ def test_example_file_matches_defaults():
     ("[process]\nblank_holder_force = [[10.0, 100.0], [5.0, 50.0]]\n",
      "process.blank_holder_force"),
     ("[blank]\nplies = 0\n", "blank.plies"),
+    ("[process]\npunch_ramp_start_level = 0.6\n", "punch_ramp_stop_level must exceed"),
+    ("[process]\npunch_ramp_rate_exponent = -0.5\n", "process.punch_ramp_rate_exponent"),
 ])
 def test_bad_configs_name_the_field(tmp_path, text, field):
     path = tmp_path / "bad.toml"
