@@ -432,7 +432,8 @@ def picture_frame(
     _out.print(_energy_line(summary["energy_balance_error_percent"],
                             summary["kinetic_to_internal_max_percent"],
                             summary["hourglass_to_internal_max_percent"],
-                            summary["ratios_from_displacement_mm"], "mm of cross-head travel"))
+                            summary["ratios_from_displacement_mm"], "mm of cross-head travel",
+                            summary.get("kinetic_to_internal_max_at_displacement_mm")))
     _print_warnings(summary["warnings"])
     _out.print(f"results in {out}")
 
@@ -560,7 +561,7 @@ def form(
                f"{summary['peak_punch_force_at_mm']:.1f} mm")
     _out.print(_energy_line(e["balance_error_percent"], e["kinetic_to_internal_max_percent"],
                             e["hourglass_to_internal_max_percent"], e["ratios_from_punch_mm"],
-                            "mm of punch travel"))
+                            "mm of punch travel", e.get("kinetic_to_internal_max_at_punch_mm")))
     _print_warnings(summary["warnings"])
     _out.print(f"results in {out}")
 
@@ -570,12 +571,17 @@ def _percent(value: float | None, digits: int) -> str:
 
 
 def _energy_line(balance: float | None, kinetic: float | None, hourglass: float | None,
-                 ratios_from: float | None, unit: str) -> str:
+                 ratios_from: float | None, unit: str,
+                 kinetic_at: float | None = None) -> str:
     """The closing energy line: the ratios say from where they were judged (spec §4: past
-    the first 10 % of the motion, once the internal energy means something)."""
+    the first 10 % of the motion, once the internal energy means something), and
+    kinetic/internal where it peaked (a peak at the window's start is the motion's
+    start, one later a burst)."""
     since = "" if ratios_from is None else f" (ratios from {ratios_from:.3g} {unit} on)"
+    peak = "" if kinetic_at is None or kinetic is None else f" at {kinetic_at:.3g} mm"
     return (f"energy balance error {_percent(balance, 2)}, kinetic/internal "
-            f"{_percent(kinetic, 1)}, hourglass/internal {_percent(hourglass, 1)}{since}")
+            f"{_percent(kinetic, 1)}{peak}, hourglass/internal {_percent(hourglass, 1)}"
+            f"{since}")
 
 
 def _config_fabric(cfg, base: Path, material: str | None):

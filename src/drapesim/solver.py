@@ -195,23 +195,27 @@ def energy_ratio_maxima(energies: list[EnergySample], after: np.ndarray) -> dict
     """Maxima of kinetic/internal and hourglass/internal (%) over ``ratio_window`` and of
     the balance error (%) over the samples selected by ``after`` (a mask, e.g. past the
     first 10 % of the prescribed motion). A ratio is None (not applicable) when no sample
-    qualifies; ``ratios_from_sample`` is the first sample judged (None likewise)."""
+    qualifies; ``ratios_from_sample`` is the first sample judged and
+    ``kinetic_to_internal_max_sample`` the one where kinetic/internal peaks (None
+    likewise)."""
     kin = np.array([e.kinetic_J for e in energies])
     internal = np.array([e.judged_internal_J for e in energies])
     hg = np.array([e.hourglass_J for e in energies])
     balance = np.array([e.balance_error_percent for e in energies])
     window = ratio_window(energies, after)
     if window.any():
-        k_max = 100.0 * float((kin[window] / internal[window]).max())
+        k_ratio = kin[window] / internal[window]
+        k_max = 100.0 * float(k_ratio.max())
         h_max = 100.0 * float((hg[window] / internal[window]).max())
         first = int(np.argmax(window))
+        k_at = int(np.flatnonzero(window)[np.argmax(k_ratio)])
     else:
-        k_max = h_max = first = None
+        k_max = h_max = first = k_at = None
     after = np.asarray(after, dtype=bool)
     return {"kinetic_to_internal_max_percent": k_max,
             "hourglass_to_internal_max_percent": h_max,
             "balance_error_percent": float(balance[after].max()) if after.any() else None,
-            "ratios_from_sample": first}
+            "ratios_from_sample": first, "kinetic_to_internal_max_sample": k_at}
 
 
 @dataclass

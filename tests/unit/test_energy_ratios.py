@@ -29,6 +29,8 @@ def test_a_ratio_over_almost_no_internal_energy_is_not_judged():
     assert ratios["kinetic_to_internal_max_percent"] == pytest.approx(3.0)
     assert ratios["hourglass_to_internal_max_percent"] == pytest.approx(2.0)
     assert ratios["ratios_from_sample"] == 2
+    # the peak is the last sample's 0.03 J over 1 J (sample 2: 2 %, sample 3: 2 %)
+    assert ratios["kinetic_to_internal_max_sample"] == 4
 
 
 def test_ratios_are_not_applicable_without_internal_energy():
@@ -37,6 +39,7 @@ def test_ratios_are_not_applicable_without_internal_energy():
     assert ratios["kinetic_to_internal_max_percent"] is None
     assert ratios["hourglass_to_internal_max_percent"] is None
     assert ratios["ratios_from_sample"] is None
+    assert ratios["kinetic_to_internal_max_sample"] is None
 
 
 def test_every_exceeded_criterion_gets_a_warning():

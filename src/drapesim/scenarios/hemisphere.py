@@ -198,6 +198,9 @@ def _execute(su: FormingSetup, out, *, progress: bool, checkpoint=None) -> dict:
             **ratios,
             "ratios_from_punch_mm": (None if ratios["ratios_from_sample"] is None
                                      else float(punch[ratios["ratios_from_sample"]])),
+            "kinetic_to_internal_max_at_punch_mm": (
+                None if ratios["kinetic_to_internal_max_sample"] is None
+                else float(punch[ratios["kinetic_to_internal_max_sample"]])),
             "friction_dissipation_J": su.stage.friction_dissipation_J(solver.state),
             "flange_damping_J": press.flange_damping_loss_J,
             "flange_damping_percent_of_input": 100.0 * press.flange_damping_loss_J

@@ -503,6 +503,9 @@ def _execute(su: PictureFrameSetup, fabric: Fabric, out: Path, options: dict, *,
         "hourglass_to_internal_max_percent": ratios["hourglass_to_internal_max_percent"],
         "ratios_from_displacement_mm": (None if ratios["ratios_from_sample"] is None
                                         else float(d[ratios["ratios_from_sample"]])),
+        "kinetic_to_internal_max_at_displacement_mm": (
+            None if ratios["kinetic_to_internal_max_sample"] is None
+            else float(d[ratios["kinetic_to_internal_max_sample"]])),
         "limits": limits.as_dict(),
         "warnings": limits.warnings(ratios),
         "square_shear_std_deg_max": float(std_interior[after].max()),
