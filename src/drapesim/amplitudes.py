@@ -97,12 +97,13 @@ class GeometricRamp:
                                      (1.0 + self.rate_exponent) * r * r * a1)
 
     @functools.cached_property
-    def _stop(self) -> tuple[float, float, float]:
-        """(t₂, τ, m): the stop's start time, duration and slope coefficient."""
+    def _stop(self) -> tuple[float, float, float, float]:
+        """(t₂, τ, m, ρ₂): the stop's start time, duration, slope coefficient and rate
+        (computed once: the ramp is evaluated every step of a run)."""
         tau = self.stop_duration_s
         rho = self.stop_rate_per_s
         return (self.start_duration_s + self.growth_duration_s, tau,
-                self.rate_exponent * rho * rho * tau)
+                self.rate_exponent * rho * rho * tau, rho)
 
     def value_and_rate(self, time_s: float) -> tuple[float, float]:
         """a and da/dt [1/s] at ``time_s``."""
@@ -116,7 +117,7 @@ class GeometricRamp:
             value = ((((c[5] * t + c[4]) * t + c[3]) * t) * t) * t
             rate = (((5.0 * c[5] * t + 4.0 * c[4]) * t + 3.0 * c[3]) * t) * t
             return float(value), float(rate)
-        t2, tau, m = self._stop
+        t2, tau, m, rho = self._stop
         q = self.rate_exponent
         if time_s < t2:
             if q == 0.0:
@@ -125,7 +126,6 @@ class GeometricRamp:
             d = 1.0 - q * r * (time_s - t1)
             value = self.start_level * d ** (-1.0 / q)
             return value, r / d * value
-        rho = self.stop_rate_per_s
         u = min((time_s - t2) / tau, 1.0)
         # ln a = ln a₂ + τ·∫_0^u ρ: ∫_0^u S = u⁴(2.5 − 3u + u²),
         # ∫_0^u w(1 − w)³ dw = u²/2 − u³ + 3u⁴/4 − u⁵/5
