@@ -306,6 +306,31 @@ def plot_sweep_command(
         _out.print(f"wrote {path}")
 
 
+@app.command()
+@user_errors
+def status(
+    folders: Annotated[list[Path], typer.Argument(
+        help="Run folders of drapesim form or picture-frame, or sweep folders.")],
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the statuses as a JSON list instead.")] = False,
+):
+    """Where runs stand: finished, running, interrupted or unstable; for a run not yet
+    finished its step and travel at the last checkpoint, the rate so far, the time
+    left at that rate and the command that resumes it. Reads only the files the runs
+    leave (a checkpoint's meta data, not its arrays)."""
+    import json
+
+    from drapesim.run_status import describe, folder_statuses
+
+    found = [s for folder in folders for s in folder_statuses(folder)]
+    if as_json:
+        _out.print(json.dumps([s.as_dict() for s in found], indent=1), markup=False)
+        return
+    for s in found:
+        for line in describe(s):
+            _out.print(line, markup=False)
+
+
 class Direction(StrEnum):
     positive = "positive"
     negative = "negative"

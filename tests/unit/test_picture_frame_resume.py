@@ -49,6 +49,18 @@ def test_an_interrupted_picture_frame_resumes_to_the_uninterrupted_result(tmp_pa
             pf.run(fabric, "negative", tmp_path / "cut", progress=False, **OPTIONS)
     cut = tmp_path / "cut"
     assert (cut / "checkpoint.npz").is_file() and not (cut / "summary.json").exists()
+    # drapesim status reads where it stopped from the checkpoint's meta data alone
+    from drapesim.checkpoint import read_checkpoint
+
+    _, meta = read_checkpoint(cut / "checkpoint.npz")
+    r = CliRunner().invoke(app, ["status", str(cut), "--json"])
+    assert r.exit_code == 0, r.output
+    (st,) = json.loads(r.stdout)
+    assert st["state"] == "interrupted" and st["kind"] == "picture-frame"
+    assert st["step"] == meta["solver"]["step"] > 0 and st["steps"] == meta["n_steps"]
+    assert st["travel_mm"] == pytest.approx(meta["displacement_mm"])
+    assert st["stroke_mm"] == pytest.approx(OPTIONS["max_displacement_mm_"])
+    assert st["resume_command"] == f"drapesim picture-frame --resume {cut}"
     # its options and material are kept; an edited one is refused
     original = (cut / "picture_frame.toml").read_text()
     (cut / "picture_frame.toml").write_text(original.replace("negative", "positive"))
@@ -83,6 +95,10 @@ def test_resume_is_refused_with_other_options_or_a_complete_test(tmp_path):
     pf.run(fabric, "positive", tmp_path / "done", progress=False, **OPTIONS)
     r = CliRunner().invoke(app, ["picture-frame", "--resume", str(tmp_path / "done")])
     assert r.exit_code == 2 and "complete" in r.stderr
+    done = json.loads((tmp_path / "done" / "summary.json").read_text())
+    r = CliRunner().invoke(app, ["status", str(tmp_path / "done")])
+    assert r.exit_code == 0 and r.stdout.startswith(f"{tmp_path / 'done'}: finished, "
+                                                    f"{done['steps']:,} steps")
 
 
 def test_an_unstable_picture_frame_leaves_its_diagnostic(tmp_path):
@@ -100,3 +116,6 @@ def test_an_unstable_picture_frame_leaves_its_diagnostic(tmp_path):
     assert "numerics." not in failure["remedy"] and "safety" in failure["remedy"]
     if failure["last_good"]["step"] >= 0:
         assert "last_good.vtu" in failure["kept"] and (out / "last_good.vtu").is_file()
+    r = CliRunner().invoke(app, ["status", str(out)])
+    assert r.exit_code == 0 and "unstable" in r.stdout.splitlines()[0]
+    assert f"stopped unstable at step {failure['step']}: {failure['problem']}" in r.stdout

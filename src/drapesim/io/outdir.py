@@ -84,6 +84,25 @@ def _read_lock(lock: Path) -> dict:
         return {}
 
 
+def describe_lock(held: dict) -> str:
+    """Who holds a lock, in words (its record from the lock file)."""
+    return (f"pid {held.get('pid')} on {held.get('host')}, drapesim "
+            f"{held.get('command', '?')} since {held.get('started', '?')}")
+
+
+def live_lock(out: Path) -> dict | None:
+    """The record of the lock on ``out`` if its run is alive: its process still
+    runs on this host, or it was taken on another host (which cannot be checked from
+    here). None for no lock, an unreadable one or a stale one."""
+    held = _read_lock(Path(out) / LOCK_NAME)
+    pid = held.get("pid")
+    if not isinstance(pid, int):
+        return None
+    if held.get("host") == socket.gethostname() and not _process_alive(pid):
+        return None
+    return held
+
+
 def _take_lock(out: Path, command: str) -> Path:
     lock = out / LOCK_NAME
     record = json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
@@ -99,8 +118,7 @@ def _take_lock(out: Path, command: str) -> Path:
             if here and isinstance(pid, int) and not _process_alive(pid):
                 lock.unlink(missing_ok=True)  # stale: its run is gone
                 continue
-            who = (f"pid {pid} on {host}, drapesim {held.get('command', '?')} since "
-                   f"{held.get('started', '?')}" if held else "an unreadable lock file")
+            who = describe_lock(held) if held else "an unreadable lock file"
             hint = "" if here else f" (if no run is active there, delete {LOCK_NAME})"
             raise InputError(f"busy: another run is writing to this folder ({who}); "
                              f"wait for it or choose another --out{hint}",
