@@ -130,12 +130,18 @@ def _from_checkpoint(status: RunStatus, path: Path, now: float) -> None:
         status.resume_command = template.format(folder=status.folder)
 
 
+def _require_folder(folder: Path) -> None:
+    if folder.is_dir():
+        return
+    what = "is a file" if folder.exists() else "not found"
+    raise InputError(f"{what} (expected a run folder of drapesim form, picture-frame or "
+                     "sweep)", path=folder)
+
+
 def run_status(folder: Path, now: float | None = None) -> RunStatus:
     """The status of one run folder (InputError if it is not a folder)."""
     folder = Path(folder)
-    if not folder.is_dir():
-        raise InputError("not found (expected a run folder of drapesim form, "
-                         "picture-frame or sweep)", path=folder)
+    _require_folder(folder)
     now = time.time() if now is None else now
     status = RunStatus(folder=str(folder), state="empty")
     summary, failure, checkpoint = (folder / SUMMARY_NAME, folder / FAILURE_NAME,
@@ -179,9 +185,7 @@ def folder_statuses(folder: Path, now: float | None = None) -> list[RunStatus]:
     its own) one per member, in name order, marked running while the sweep's own
     process holds its lock."""
     folder = Path(folder)
-    if not folder.is_dir():
-        raise InputError("not found (expected a run folder of drapesim form, "
-                         "picture-frame or sweep)", path=folder)
+    _require_folder(folder)
     if _is_run_folder(folder):
         return [run_status(folder, now)]
     members = sorted((p for p in folder.iterdir() if p.is_dir() and _is_run_folder(p)),

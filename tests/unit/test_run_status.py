@@ -131,11 +131,15 @@ def test_a_sweep_folder_lists_its_members_and_its_lock_marks_the_pending_ones(tm
     assert finished.state == "finished"
 
 
-@pytest.mark.parametrize("content", [b"not a zip", None])
+@pytest.mark.parametrize("content", [b"not a zip", None, "file"])
 def test_bad_folders_are_one_line_and_exit_code_2(tmp_path, content):
     if content is None:
         target = tmp_path / "missing"
         expected = "not found"
+    elif content == "file":
+        target = tmp_path / "summary.json"
+        target.write_text("{}")
+        expected = "is a file (expected a run folder"
     else:
         target = tmp_path / "run"
         target.mkdir()
