@@ -61,7 +61,26 @@ def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
             arrays = {name: data[name] for name in data.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise InputError(f"damaged checkpoint ({exc})", path=path) from None
-    raw = arrays.pop(_META, None)
+    return arrays, _decode_meta(arrays.pop(_META, None), path)
+
+
+def read_checkpoint_meta(path: Path) -> dict:
+    """The meta document of a checkpoint alone: an .npz loads its members on access,
+    so the arrays (about 120 MB at 1 mm) are not read. Errors as read_checkpoint."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no checkpoint here (expected a folder of an interrupted "
+                         "drapesim form run)", path=path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            raw = data[_META] if _META in data.files else None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"damaged checkpoint ({exc})", path=path) from None
+    return _decode_meta(raw, path)
+
+
+def _decode_meta(raw, path: Path) -> dict:
+    """The JSON document stored as bytes in the checkpoint, checked for its format."""
     try:
         meta = json.loads(bytes(raw).decode()) if raw is not None else None
     except (UnicodeDecodeError, json.JSONDecodeError):
@@ -71,7 +90,7 @@ def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
     if meta.get("format_version") != FORMAT_VERSION:
         raise InputError(f"checkpoint format {meta.get('format_version')!r}, this drapesim "
                          f"reads format {FORMAT_VERSION}", path=path)
-    return arrays, meta
+    return meta
 
 
 def require(arrays: dict[str, np.ndarray], names, what: str, path: Path) -> None:

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import json
 import time
-import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from drapesim.checkpoint import CHECKPOINT_NAME, FORMAT_VERSION
+from drapesim.checkpoint import CHECKPOINT_NAME, read_checkpoint_meta
 from drapesim.errors import InputError
 from drapesim.io.outdir import describe_lock, live_lock
 from drapesim.provenance import code_label
@@ -60,32 +59,10 @@ class RunStatus:
     """The live process writing the folder (pid, command, start), from its lock."""
     resume_command: str | None = None
     problem: str | None = None
-    """What stopped an unstable run (failure.json), or why a file could not be read."""
+    """What stopped an unstable run (from failure.json)."""
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-
-def read_checkpoint_meta(path: Path) -> dict:
-    """The ``meta.json`` document of a checkpoint without loading its arrays (an .npz
-    is a zip archive of .npy members); a missing, damaged or foreign file raises
-    InputError naming it."""
-    import numpy as np
-
-    path = Path(path)
-    try:
-        with zipfile.ZipFile(path) as archive, archive.open("meta.json.npy") as member:
-            raw = np.lib.format.read_array(member, allow_pickle=False)
-        meta = json.loads(bytes(raw).decode())
-    except FileNotFoundError:
-        raise InputError("no checkpoint here", path=path) from None
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError,
-            UnicodeDecodeError) as exc:
-        raise InputError(f"damaged checkpoint ({exc})", path=path) from None
-    if not isinstance(meta, dict) or meta.get("format_version") != FORMAT_VERSION:
-        raise InputError(f"checkpoint format {meta.get('format_version')!r}, this drapesim "
-                         f"reads format {FORMAT_VERSION}", path=path)
-    return meta
 
 
 def _live_process(folder: Path) -> str | None:
@@ -185,9 +162,9 @@ def folder_statuses(folder: Path, now: float | None = None) -> list[RunStatus]:
     its own) one per member, in name order, marked running while the sweep's own
     process holds its lock."""
     folder = Path(folder)
-    _require_folder(folder)
     if _is_run_folder(folder):
         return [run_status(folder, now)]
+    _require_folder(folder)
     members = sorted((p for p in folder.iterdir() if p.is_dir() and _is_run_folder(p)),
                      key=lambda p: p.name)
     if not members:

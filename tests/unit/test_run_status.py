@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from drapesim.checkpoint import read_checkpoint, write_checkpoint
+from drapesim.checkpoint import read_checkpoint, read_checkpoint_meta, write_checkpoint
 from drapesim.cli import app
 from drapesim.errors import InputError
 from drapesim.io.outdir import LOCK_NAME
-from drapesim.run_status import folder_statuses, read_checkpoint_meta, run_status
+from drapesim.run_status import folder_statuses, run_status
 
 CODE = {"version": "0.1.0", "kernel_sources": "0123456789abcdef",
         "commit": "2ec73dfa2feaf35728821c9c84cf5c8848ed2ef6", "modified": False}
