@@ -52,31 +52,28 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], meta: dict) -> P
 def read_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict]:
     """(arrays, meta) of a checkpoint; a missing, damaged or foreign file raises
     InputError."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("no checkpoint here (expected a folder of an interrupted "
-                         "drapesim form run)", path=path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"damaged checkpoint ({exc})", path=path) from None
+    arrays = _read_members(Path(path), None)
     return arrays, _decode_meta(arrays.pop(_META, None), path)
 
 
 def read_checkpoint_meta(path: Path) -> dict:
     """The meta document of a checkpoint alone: an .npz loads its members on access,
     so the arrays (about 120 MB at 1 mm) are not read. Errors as read_checkpoint."""
-    path = Path(path)
+    return _decode_meta(_read_members(Path(path), (_META,)).get(_META), path)
+
+
+def _read_members(path: Path, names) -> dict[str, np.ndarray]:
+    """The named members of the checkpoint's .npz (all for None; absent ones left
+    out); a missing or damaged file raises InputError."""
     if not path.is_file():
         raise InputError("no checkpoint here (expected a folder of an interrupted "
                          "drapesim form run)", path=path)
     try:
         with np.load(path, allow_pickle=False) as data:
-            raw = data[_META] if _META in data.files else None
+            wanted = data.files if names is None else [n for n in names if n in data.files]
+            return {name: data[name] for name in wanted}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise InputError(f"damaged checkpoint ({exc})", path=path) from None
-    return _decode_meta(raw, path)
 
 
 def _decode_meta(raw, path: Path) -> dict:
