@@ -302,19 +302,21 @@ def element_neighbours(node_X: np.ndarray, elem_nodes: np.ndarray,
 
 @dataclass(frozen=True)
 class BendingStencils:
-    """The yarn lines' bending terms (kernels.bending): one per node and yarn family
-    where the node has a neighbour on either side along that family."""
+    """The yarn lines' bending terms (kernels.bending): one per node that has a
+    neighbour on either side along at least one yarn family, holding both families."""
 
     stencil: np.ndarray
-    """Node indices [q, 5] int64: before, at and after the node along its line, then the
-    two nodes across it that give the ply's normal (one of them the node itself at a
-    boundary)."""
+    """Node indices [q, 5] int64: before the node along family 0, the node, after it
+    along family 0, then before and after it along family 1 (the node itself where a
+    neighbour is missing)."""
     coefficient: np.ndarray
-    """c₋, c₀, c₊ [q, 3] (1/m²) of the second difference along the line, from the
-    reference lengths."""
+    """c₋, c₀, c₊ of family 0, then of family 1 [q, 6] (1/m²): the second differences
+    along the lines, from the reference lengths; zeros for a family without a term at
+    the node."""
     stiffness: np.ndarray
-    """K = B·A [q] (J·m²): the rigidity B [N·m] times the node's reference area A
-    (half the two segments along the line times half the two across it)."""
+    """K = B·A [q, 2] (J·m²) per family: the rigidity B [N·m] times the node's reference
+    area A (half the two segments along the line times half the two across it); 0 for a
+    family without a term at the node."""
     colour_ptr: np.ndarray
     """[c + 1] int64: the terms are sorted by colour (kernels.bending.term_colours),
     colour c being rows colour_ptr[c]:colour_ptr[c + 1]; no two terms of a colour share
@@ -322,7 +324,7 @@ class BendingStencils:
     nodes: np.ndarray
     """[k] int64: the nodes that some term moves, ascending."""
     critical_step_s: float
-    """The stability limit 2/ω of the stiffest term alone on lumped masses [s]."""
+    """The stability limit 2/ω of the stiffest line alone on lumped masses [s]."""
 
     def __post_init__(self):
         freeze_arrays(self)
@@ -336,8 +338,9 @@ def bending_stencils(node_X: np.ndarray, elem_nodes: np.ndarray, elem_G: np.ndar
     An element edge belongs to the family whose reference direction (the element's
     G1 or G2) it follows more closely; along that family a node's neighbours are the
     other ends of its edges, before or after it by the sign of the edge along G_f.
-    ``node_rigidity_N_m`` [n]: B of each node's ply (0: no terms there). None when no
-    node has a term.
+    A family has a line term at a node with neighbours on both sides along it and at
+    least one across it (for the normal). ``node_rigidity_N_m`` [n]: B of each node's
+    ply (0: no terms there). None when no node has a term.
     """
     n = node_X.shape[0]
     a = elem_nodes.reshape(-1)
@@ -351,46 +354,55 @@ def bending_stencils(node_X: np.ndarray, elem_nodes: np.ndarray, elem_G: np.ndar
     neighbour = np.full((n, 2, 2), -1, dtype=np.int64)
     neighbour[a, family, sign.astype(np.int64)] = b
     neighbour[b, family, (~sign).astype(np.int64)] = a
-    stencils, coefficients, stiffness, omega_sq = [], [], [], []
+    node = np.arange(n)
+    # the stencil's columns, the node itself for a missing neighbour
+    column = [np.where(neighbour[:, f, side] >= 0, neighbour[:, f, side], node)
+              for f in (0, 1) for side in (0, 1)]
+    has_line = []
+    coefficient = np.zeros((n, 6))
+    stiffness = np.zeros((n, 2))
+    omega_sq = np.zeros(n)
     for f in (0, 1):
         prev, nxt = neighbour[:, f, 0], neighbour[:, f, 1]
-        cross_minus, cross_plus = neighbour[:, 1 - f, 0], neighbour[:, 1 - f, 1]
-        node = np.arange(n)
-        keep = ((prev >= 0) & (nxt >= 0) & ((cross_minus >= 0) | (cross_plus >= 0))
-                & (node_rigidity_N_m > 0.0))
-        node, prev, nxt = node[keep], prev[keep], nxt[keep]
-        cp = np.where(cross_plus[keep] >= 0, cross_plus[keep], node)
-        cm = np.where(cross_minus[keep] >= 0, cross_minus[keep], node)
-        length_next = np.linalg.norm(node_X[nxt] - node_X[node], axis=1)
-        length_prev = np.linalg.norm(node_X[node] - node_X[prev], axis=1)
-        width = 0.5 * (np.linalg.norm(node_X[cp] - node_X[node], axis=1)
-                       + np.linalg.norm(node_X[node] - node_X[cm], axis=1))
+        across = (neighbour[:, 1 - f, 0] >= 0) | (neighbour[:, 1 - f, 1] >= 0)
+        line = (prev >= 0) & (nxt >= 0) & across & (node_rigidity_N_m > 0.0)
+        has_line.append(line)
+        p, x = column[2 * f][line], column[2 * f + 1][line]
+        cp, cm = column[2 * (1 - f) + 1][line], column[2 * (1 - f)][line]
+        i = node[line]
+        length_next = np.linalg.norm(node_X[x] - node_X[i], axis=1)
+        length_prev = np.linalg.norm(node_X[i] - node_X[p], axis=1)
+        width = 0.5 * (np.linalg.norm(node_X[cp] - node_X[i], axis=1)
+                       + np.linalg.norm(node_X[i] - node_X[cm], axis=1))
         span = length_next + length_prev
         c_next = 2.0 / (length_next * span)
         c_prev = 2.0 / (length_prev * span)
-        k = node_rigidity_N_m[node] * width * 0.5 * span
-        stencils.append(np.stack([prev, node, nxt, cp, cm], axis=1))
-        coefficients.append(np.stack([c_prev, -(c_prev + c_next), c_next], axis=1))
-        stiffness.append(k)
+        k = node_rigidity_N_m[i] * width * 0.5 * span
+        coefficient[i, 3 * f:3 * f + 3] = np.stack([c_prev, -(c_prev + c_next), c_next],
+                                                   axis=1)
+        stiffness[i, f] = k
         # a bound on the highest frequency (Gershgorin): the line's second difference
         # squared, (Σ|c|)² = 16/h² per h² on a uniform line, for both families, on the
         # line's lightest node
-        lightest = np.minimum(np.minimum(node_mass[prev], node_mass[node]), node_mass[nxt])
-        omega_sq.append(2.0 * k * (2.0 * (c_prev + c_next)) ** 2 / lightest)
-    stencil = np.ascontiguousarray(np.concatenate(stencils), dtype=np.int64)
-    if stencil.shape[0] == 0:
+        lightest = np.minimum(np.minimum(node_mass[p], node_mass[i]), node_mass[x])
+        omega_sq[i] = np.maximum(omega_sq[i],
+                                 2.0 * k * (2.0 * (c_prev + c_next)) ** 2 / lightest)
+    keep = has_line[0] | has_line[1]
+    if not keep.any():
         return None
+    stencil = np.ascontiguousarray(
+        np.stack([column[0], node, column[1], column[2], column[3]], axis=1)[keep])
     colour = term_colours(stencil, n)
-    if colour.max() >= 63:  # (the colouring's masks hold 63 colours; a term meets ≤ 45)
+    if colour.max() >= 63:  # (the colouring's masks hold 63 colours; a term meets ≤ 20)
         raise RuntimeError(f"bending terms need {colour.max() + 1} colours")
     order = np.argsort(colour, kind="stable")
     colour_ptr = np.searchsorted(colour[order], np.arange(colour.max() + 2))
     return BendingStencils(
         stencil=np.ascontiguousarray(stencil[order]),
-        coefficient=np.ascontiguousarray(np.concatenate(coefficients)[order]),
-        stiffness=np.ascontiguousarray(np.concatenate(stiffness)[order]),
+        coefficient=np.ascontiguousarray(coefficient[keep][order]),
+        stiffness=np.ascontiguousarray(stiffness[keep][order]),
         colour_ptr=colour_ptr.astype(np.int64), nodes=np.unique(stencil),
-        critical_step_s=float(2.0 / np.sqrt(np.concatenate(omega_sq).max())))
+        critical_step_s=float(2.0 / np.sqrt(omega_sq[keep].max())))
 
 
 def check_yarn_modulus_factor(fabric: Fabric, factor: float, field: str) -> None:

@@ -46,19 +46,26 @@ def test_stencils_of_a_grid():
     nx, ny, h = 4, 3, 2e-3
     model = model_of(grid_mesh(nx, ny, h))
     b = model.bending
-    # along x: every node but the first and last of each row; along y likewise
-    assert b.stencil.shape[0] == (nx - 1) * (ny + 1) + (ny - 1) * (nx + 1)
+    # one term per node but the four corners, which have no line through them
+    assert b.stencil.shape[0] == (nx + 1) * (ny + 1) - 4
     X = model.node_X
-    along = X[b.stencil[:, 2]] - X[b.stencil[:, 0]]
-    cross = X[b.stencil[:, 3]] - X[b.stencil[:, 4]]
-    np.testing.assert_allclose(np.abs(along).max(axis=1), 2 * h)
-    assert np.all(np.abs(np.einsum("qk,qk->q", along, cross)) < 1e-15)
-    # second differences of equal spacings, 1/h², −2/h², 1/h²
-    np.testing.assert_allclose(b.coefficient, np.tile([1, -2, 1], (len(along), 1)) / h**2)
-    # K = B·(tributary area): h² inside, h²/2 on the boundary rows
-    inner = (b.stencil[:, 3] != b.stencil[:, 1]) & (b.stencil[:, 4] != b.stencil[:, 1])
-    np.testing.assert_allclose(b.stiffness[inner], B_N_M * h * h)
-    np.testing.assert_allclose(b.stiffness[~inner], 0.5 * B_N_M * h * h)
+    chord = [X[b.stencil[:, 2]] - X[b.stencil[:, 0]], X[b.stencil[:, 4]] - X[b.stencil[:, 3]]]
+    line = b.stiffness > 0
+    # along x: every node but the first and last of each row; along y likewise
+    assert line[:, 0].sum() + line[:, 1].sum() == (nx - 1) * (ny + 1) + (ny - 1) * (nx + 1)
+    assert np.all(line[:, 0] | line[:, 1])
+    for f in (0, 1):
+        np.testing.assert_allclose(np.abs(chord[f][line[:, f]]).max(axis=1), 2 * h)
+        # second differences of equal spacings, 1/h², −2/h², 1/h²; none without a line
+        np.testing.assert_allclose(b.coefficient[line[:, f], 3 * f:3 * f + 3],
+                                   np.tile([1, -2, 1], (line[:, f].sum(), 1)) / h**2)
+        assert np.all(b.coefficient[~line[:, f], 3 * f:3 * f + 3] == 0.0)
+        # K = B·(tributary area): h² inside, h²/2 on the boundary rows, whose chord across
+        # the line is one-sided
+        across = np.abs(chord[1 - f][line[:, f]]).max(axis=1)
+        np.testing.assert_allclose(b.stiffness[line[:, f], f],
+                                   np.where(across > 1.5 * h, 1.0, 0.5) * B_N_M * h * h)
+    assert np.all(np.abs(np.einsum("qk,qk->q", chord[0], chord[1])) < 1e-15)
     # the terms come in colours, none of which moves a node twice, so their forces add
     # into the nodes' sums in parallel without races
     ptr = b.colour_ptr
@@ -66,7 +73,7 @@ def test_stencils_of_a_grid():
     for c in range(len(ptr) - 1):
         touched = [set(row) for row in b.stencil[ptr[c]:ptr[c + 1]]]
         assert sum(len(t) for t in touched) == len(set().union(*touched)), c
-    assert len(ptr) - 1 <= 10, "a grid needs few colours"
+    assert len(ptr) - 1 <= 8, "a grid needs few colours"
     np.testing.assert_array_equal(b.nodes, np.arange(model.node_count))
 
 
@@ -96,11 +103,12 @@ def test_cylinder_energy_is_half_b_kappa_squared():
     model = model_of(mesh)
     energy, _, _ = bending_at(model, x)
     b = model.bending
-    x_terms = np.abs(X[b.stencil[:, 2], 0] - X[b.stencil[:, 0], 0]) > 0
+    along_x = [np.abs(X[b.stencil[:, 2], 0] - X[b.stencil[:, 0], 0]) > 0,
+               np.abs(X[b.stencil[:, 4], 0] - X[b.stencil[:, 3], 0]) > 0]
     # the chords' second difference: |d| = 2·R·(1 − cos(h/R))/h²
     kappa = 2 * radius * (1 - np.cos(h / radius)) / h**2
     assert kappa == pytest.approx(1 / radius, rel=1e-3)
-    expected = 0.5 * kappa**2 * b.stiffness[x_terms].sum()
+    expected = 0.5 * kappa**2 * sum(b.stiffness[along_x[f], f].sum() for f in (0, 1))
     assert energy == pytest.approx(expected, rel=1e-12)
     # which is ½·B/R² over the area the terms cover, (nx − 1)·h by ny·h
     assert energy == pytest.approx(0.5 * B_N_M / radius**2 * (nx - 1) * h * ny * h,

@@ -11,28 +11,33 @@ with a neighbour on either side along family f the line's curvature normal to th
 
 (d the second difference along the line in reference lengths: c₊ = 2/(L₊(L₊ + L₋)),
 c₋ = 2/(L₋(L₊ + L₋)), c₀ = −c₊ − c₋; n the unit normal of the ply at the node,
-(x₊ − x₋) × (x_c₊ − x_c₋) with c± the node's neighbours along the other family, one of
-them the node itself at a boundary). The node stores
+N = t_A × t_B, t_f = x_f₊ − x_f₋ the chord across the node along family f, the node
+itself standing in for a missing neighbour at a boundary). The node stores
 
-    W = ½·K·κ²,   K = B·A  (A the node's reference area along the line × across it)
+    W = ½·K_A·κ_A² + ½·K_B·κ_B²,   K_f = B·A_f  (A_f the node's reference area along
+                                                 the line × across it)
 
 i.e. ½·B·κ² per area for each family: an orthotropic plate with bending along the
-yarns and no twisting rigidity. The in-plane part of d (the line turning within the ply)
-is left out by the projection: the in-plane bending of the yarns is the shear-gradient
-energy's. W is invariant to rigid motions and zero on any flat ply however sheared.
+yarns and no twisting rigidity. A family contributes at a node only where the node has
+neighbours on both sides along it (K_f = 0 otherwise). The in-plane part of d (the line
+turning within the ply) is left out by the projection: the in-plane bending of the yarns
+is the shear-gradient energy's. W is invariant to rigid motions and zero on any flat ply
+however sheared.
 
 Forces are the exact gradient ∂W/∂x (tests check them by central differences), with
-dn = (I − nnᵀ)·dN/|N| and N = t_a × t_c (t_a = x₊ − x₋, t_c = x_c₊ − x_c₋):
+dn = (I − nnᵀ)·dN/|N|, s_f = K_f·κ_f and p = Σ_f s_f·d_f⊥ (d⊥ = d − (n·d)·n):
 
-    ∂κ/∂x_j = c_j·n (the line's nodes),   ∂κ/∂t_a = (t_c × d⊥)/|N|,   ∂κ/∂t_c = (d⊥ × t_a)/|N|
+    ∂W/∂x_j = Σ_f s_f·c_f,j·n (the lines' nodes),  ∂W/∂t_A = (t_B × p)/|N|,
+    ∂W/∂t_B = (p × t_A)/|N|
 
-d⊥ = d − (n·d)·n. The terms come in colours (:func:`term_colours`): no two terms of one
-colour move the same node, so the terms of a colour add their forces straight into the
-nodes' sums in parallel, without races, colour after colour. Every node's sum therefore
-has the same order for any thread count (bitwise the same results), and no array of
-the terms' stencil forces (15 numbers a term, 43 MB at 1 mm) is written and read back.
-The sums are then added to one corner of each node, so that the update gathers them
-with the membrane's corner forces.
+One term per node carries both families: they share its five-point stencil and its
+normal, so the normal, the nodes' loads and the force writes are done once. The terms
+come in colours (:func:`term_colours`): no two terms of one colour move the same node,
+so the terms of a colour add their forces straight into the nodes' sums in parallel,
+without races, colour after colour. Every node's sum therefore has the same order for
+any thread count (bitwise the same results), and no array of the terms' stencil forces
+is written and read back. The sums are then added to one corner of each node, so that
+the update gathers them with the membrane's corner forces.
 """
 
 from __future__ import annotations
@@ -42,11 +47,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from drapesim.kernels.quality import edge_cross
-
-PREV, NODE, NEXT, CROSS_PLUS, CROSS_MINUS = 0, 1, 2, 3, 4
-"""Columns of a term's stencil: the line's nodes (before, at, after the node) and the
-two nodes that give the normal's cross direction."""
+A_PREV, NODE, A_NEXT, B_PREV, B_NEXT = 0, 1, 2, 3, 4
+"""Columns of a node's stencil: its neighbours before and after it along family 0 (A)
+and along family 1 (B), the node itself between them. Where a neighbour is missing the
+node stands in for it (the normal is then one-sided)."""
 
 
 @njit(cache=True, inline="always")
@@ -61,7 +65,8 @@ def term_colours(stencil, node_count):
     """A colour [q] int64 for each term such that no two terms of one colour share a
     stencil node: greedy, in the terms' order, each term the lowest colour that none of
     its nodes' earlier terms has (a bit mask per node). On a yarn-aligned grid a few
-    colours suffice; at most 46 (a term meets at most 45 others), below the mask's 63.
+    colours suffice; at most 21 (each of a term's five nodes lies in at most five
+    terms' stencils, so a term meets at most 20 others), below the mask's 63.
     """
     used = np.zeros(node_count, dtype=np.int64)
     colour = np.empty(stencil.shape[0], dtype=np.int64)
@@ -90,12 +95,15 @@ def bending_node_forces(node_x, stencil, coefficient, stiffness, colour_ptr, nod
                         node_force, term_energy):
     """The bending terms' forces summed per node, and each term's energy.
 
-    node_x [n, 3] (m); stencil [q, 5] int64 (columns PREV … CROSS_MINUS), the terms
+    One term per node holds both families' lines through it, which share the node's
+    normal. node_x [n, 3] (m); stencil [q, 5] int64 (columns A_PREV … B_NEXT), the terms
     sorted by colour, colour c being rows colour_ptr[c]:colour_ptr[c + 1] (no two of
-    them share a node); coefficient [q, 3] (1/m²): c₋, c₀, c₊; stiffness [q] (J·m²):
-    K = B·A; nodes [k] int64: every node that some term moves. Writes node_force [n, 3]
-    (N) at those nodes: Σ ∂W/∂x of the terms (the internal force, as the membrane's
-    corner forces; other rows untouched), and term_energy [q] (J).
+    them share a node); coefficient [q, 6] (1/m²): c₋, c₀, c₊ of family 0, then of
+    family 1 (zeros for a family without a line through the node); stiffness [q, 2]
+    (J·m²): K = B·A per family (0 likewise); nodes [k] int64: every node that some term
+    moves. Writes node_force [n, 3] (N) at those nodes: Σ ∂W/∂x of the terms (the
+    internal force, as the membrane's corner forces; other rows untouched), and
+    term_energy [q] (J).
     """
     for k in prange(nodes.shape[0]):
         i = nodes[k]
@@ -104,20 +112,32 @@ def bending_node_forces(node_x, stencil, coefficient, stiffness, colour_ptr, nod
         node_force[i, 2] = 0.0
     for c in range(colour_ptr.shape[0] - 1):
         for q in prange(colour_ptr[c], colour_ptr[c + 1]):
-            i_p = stencil[q, PREV]
+            i_ap = stencil[q, A_PREV]
             i_0 = stencil[q, NODE]
-            i_n = stencil[q, NEXT]
-            i_cp = stencil[q, CROSS_PLUS]
-            i_cm = stencil[q, CROSS_MINUS]
-            c_p = coefficient[q, 0]
-            c_0 = coefficient[q, 1]
-            c_n = coefficient[q, 2]
-            dx = c_p * node_x[i_p, 0] + c_0 * node_x[i_0, 0] + c_n * node_x[i_n, 0]
-            dy = c_p * node_x[i_p, 1] + c_0 * node_x[i_0, 1] + c_n * node_x[i_n, 1]
-            dz = c_p * node_x[i_p, 2] + c_0 * node_x[i_0, 2] + c_n * node_x[i_n, 2]
-            ax, ay, az = _difference(node_x, i_p, i_n)
-            cx, cy, cz = _difference(node_x, i_cm, i_cp)
-            nx, ny, nz = edge_cross(node_x, i_p, i_n, i_cm, i_cp)
+            i_an = stencil[q, A_NEXT]
+            i_bp = stencil[q, B_PREV]
+            i_bn = stencil[q, B_NEXT]
+            a_p = coefficient[q, 0]
+            a_0 = coefficient[q, 1]
+            a_n = coefficient[q, 2]
+            b_p = coefficient[q, 3]
+            b_0 = coefficient[q, 4]
+            b_n = coefficient[q, 5]
+            x0x = node_x[i_0, 0]
+            x0y = node_x[i_0, 1]
+            x0z = node_x[i_0, 2]
+            # the lines' second differences d_A, d_B and the chords t_A, t_B
+            dax = a_p * node_x[i_ap, 0] + a_0 * x0x + a_n * node_x[i_an, 0]
+            day = a_p * node_x[i_ap, 1] + a_0 * x0y + a_n * node_x[i_an, 1]
+            daz = a_p * node_x[i_ap, 2] + a_0 * x0z + a_n * node_x[i_an, 2]
+            dbx = b_p * node_x[i_bp, 0] + b_0 * x0x + b_n * node_x[i_bn, 0]
+            dby = b_p * node_x[i_bp, 1] + b_0 * x0y + b_n * node_x[i_bn, 1]
+            dbz = b_p * node_x[i_bp, 2] + b_0 * x0z + b_n * node_x[i_bn, 2]
+            ax, ay, az = _difference(node_x, i_ap, i_an)
+            bx, by, bz = _difference(node_x, i_bp, i_bn)
+            nx = ay * bz - az * by
+            ny = az * bx - ax * bz
+            nz = ax * by - ay * bx
             norm = math.sqrt(nx * nx + ny * ny + nz * nz)
             if norm == 0.0:  # the two directions parallel: no plane, no normal
                 term_energy[q] = 0.0
@@ -126,27 +146,34 @@ def bending_node_forces(node_x, stencil, coefficient, stiffness, colour_ptr, nod
             nx *= inv
             ny *= inv
             nz *= inv
-            kappa = nx * dx + ny * dy + nz * dz
-            term_energy[q] = 0.5 * stiffness[q] * kappa * kappa
-            scale = stiffness[q] * kappa  # ∂W/∂κ
-            # d⊥ = d − κ·n
-            px = dx - kappa * nx
-            py = dy - kappa * ny
-            pz = dz - kappa * nz
-            # ∂κ/∂t_a = (t_c × d⊥)/|N|, ∂κ/∂t_c = (d⊥ × t_a)/|N|
-            gax = (cy * pz - cz * py) * inv
-            gay = (cz * px - cx * pz) * inv
-            gaz = (cx * py - cy * px) * inv
-            gcx = (py * az - pz * ay) * inv
-            gcy = (pz * ax - px * az) * inv
-            gcz = (px * ay - py * ax) * inv
-            _add(node_force, i_p, scale, c_p * nx - gax, c_p * ny - gay, c_p * nz - gaz)
-            _add(node_force, i_n, scale, c_n * nx + gax, c_n * ny + gay, c_n * nz + gaz)
-            _add(node_force, i_0, scale, c_0 * nx, c_0 * ny, c_0 * nz)
-            # the cross nodes: one of them may be the node itself (a one-sided normal at
-            # a boundary); the term's own adds follow one another in one thread
-            _add(node_force, i_cp, scale, gcx, gcy, gcz)
-            _add(node_force, i_cm, -scale, gcx, gcy, gcz)
+            kappa_a = nx * dax + ny * day + nz * daz
+            kappa_b = nx * dbx + ny * dby + nz * dbz
+            s_a = stiffness[q, 0] * kappa_a  # ∂W/∂κ_A
+            s_b = stiffness[q, 1] * kappa_b
+            term_energy[q] = 0.5 * (s_a * kappa_a + s_b * kappa_b)
+            # p = Σ_f s_f·d_f⊥, d⊥ = d − κ·n: what the normal's turning sees
+            px = s_a * (dax - kappa_a * nx) + s_b * (dbx - kappa_b * nx)
+            py = s_a * (day - kappa_a * ny) + s_b * (dby - kappa_b * ny)
+            pz = s_a * (daz - kappa_a * nz) + s_b * (dbz - kappa_b * nz)
+            # ∂W/∂t_A = (t_B × p)/|N|, ∂W/∂t_B = (p × t_A)/|N|
+            gax = (by * pz - bz * py) * inv
+            gay = (bz * px - bx * pz) * inv
+            gaz = (bx * py - by * px) * inv
+            gbx = (py * az - pz * ay) * inv
+            gby = (pz * ax - px * az) * inv
+            gbz = (px * ay - py * ax) * inv
+            # a missing neighbour is the node itself: the term's adds to it follow one
+            # another in one thread
+            _add(node_force, i_ap, 1.0, s_a * a_p * nx - gax, s_a * a_p * ny - gay,
+                 s_a * a_p * nz - gaz)
+            _add(node_force, i_an, 1.0, s_a * a_n * nx + gax, s_a * a_n * ny + gay,
+                 s_a * a_n * nz + gaz)
+            _add(node_force, i_bp, 1.0, s_b * b_p * nx - gbx, s_b * b_p * ny - gby,
+                 s_b * b_p * nz - gbz)
+            _add(node_force, i_bn, 1.0, s_b * b_n * nx + gbx, s_b * b_n * ny + gby,
+                 s_b * b_n * nz + gbz)
+            centre = s_a * a_0 + s_b * b_0
+            _add(node_force, i_0, centre, nx, ny, nz)
 
 
 @njit(parallel=True, cache=True)
