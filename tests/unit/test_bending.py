@@ -81,6 +81,17 @@ def test_no_rigidity_keeps_the_plain_model():
     assert not model_of(grid_mesh(2, 2, 1e-3), rigidity_N_m=0.0).has_bending
 
 
+def test_the_planar_picture_frame_leaves_the_bending_out():
+    # its nodes keep z = 0 (tests/verification/test_picture_frame.py), where the term is
+    # zero; the material it writes beside its results keeps B
+    from drapesim.scenarios import picture_frame
+
+    fabric = dataclasses.replace(load_material("fcim359"), bending_rigidity_N_m=B_N_M)
+    setup = picture_frame.setup(fabric, "positive", element_size_mm=4.0)
+    assert not setup.model.has_bending
+    assert setup.model.fabric.shear == fabric.shear
+
+
 def test_a_flat_ply_stores_nothing_however_sheared_or_stretched():
     mesh = grid_mesh(4, 4, 1e-3)
     x = mesh.node_X.copy()

@@ -73,6 +73,9 @@ def test_final_vtu_fields(frame_run):
     for name in ("fibre_strain_1", "fibre_strain_2", "stitch_damage", "yarn_direction_1",
                  "yarn_direction_2"):
         assert name in mesh.cell_data
+    # the test stays in its plane to the bit, which is why its model leaves out the
+    # yarn lines' bending (zero on a flat ply)
+    assert np.all(mesh.points[:, 2] == 0.0)
     assert "displacement_mm" in mesh.point_data
 
 

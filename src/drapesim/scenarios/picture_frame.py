@@ -19,6 +19,7 @@ Negative test: stitch across it, G1 = e_x, G2 = −e_y.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -248,7 +249,11 @@ def setup(fabric: Fabric, direction: str, *, element_size_mm: float = 1.0,
         kwargs["hourglass_coefficient"] = hourglass_coefficient
     if safety is not None:
         kwargs["safety"] = safety
-    model = build_model([mesh], fabric, prescribed_nodes=clamped,
+    # The test is planar: the frame moves the clamps in their plane and a flat membrane's
+    # forces lie in it, so the nodes keep z = 0 to the bit and the yarn lines' bending
+    # (zero on any flat ply, kernels.bending) would only cost its kernel's time.
+    planar = dataclasses.replace(fabric, bending_rigidity_N_m=0.0)
+    model = build_model([mesh], planar, prescribed_nodes=clamped,
                         target_time_step_s=target_time_step_s,
                         yarn_modulus_factor=yarn_modulus_factor,
                         selective_mass_step_factor=selective_mass_step_factor, **kwargs)
