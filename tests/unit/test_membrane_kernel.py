@@ -29,7 +29,9 @@ def energy_and_force(model, x, gamma_max=0.0):
     solver.internal_forces()
     solver.evaluate_fields()
     f = solver.state.corner_force[0].copy()
-    energy = float(solver.fields.stored_J.sum() + solver.fields.hourglass_J.sum())
+    # (with the yarn lines' bending where the material has it, as the solver stores it)
+    energy = float(solver.fields.stored_J.sum() + solver.fields.hourglass_J.sum()
+                   + solver.bending_energy_J)
     return energy, f, solver
 
 
