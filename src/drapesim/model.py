@@ -367,11 +367,11 @@ def bending_stencils(node_X: np.ndarray, elem_nodes: np.ndarray, elem_G: np.ndar
         across = (neighbour[:, 1 - f, 0] >= 0) | (neighbour[:, 1 - f, 1] >= 0)
         line = (prev >= 0) & (nxt >= 0) & across & (node_rigidity_N_m > 0.0)
         has_line.append(line)
-        p, x = column[2 * f][line], column[2 * f + 1][line]
+        before, after = column[2 * f][line], column[2 * f + 1][line]
         cp, cm = column[2 * (1 - f) + 1][line], column[2 * (1 - f)][line]
         i = node[line]
-        length_next = np.linalg.norm(node_X[x] - node_X[i], axis=1)
-        length_prev = np.linalg.norm(node_X[i] - node_X[p], axis=1)
+        length_next = np.linalg.norm(node_X[after] - node_X[i], axis=1)
+        length_prev = np.linalg.norm(node_X[i] - node_X[before], axis=1)
         width = 0.5 * (np.linalg.norm(node_X[cp] - node_X[i], axis=1)
                        + np.linalg.norm(node_X[i] - node_X[cm], axis=1))
         span = length_next + length_prev
@@ -384,7 +384,7 @@ def bending_stencils(node_X: np.ndarray, elem_nodes: np.ndarray, elem_G: np.ndar
         # a bound on the highest frequency (Gershgorin): the line's second difference
         # squared, (Σ|c|)² = 16/h² per h² on a uniform line, for both families, on the
         # line's lightest node
-        lightest = np.minimum(np.minimum(node_mass[p], node_mass[i]), node_mass[x])
+        lightest = np.minimum(np.minimum(node_mass[before], node_mass[i]), node_mass[after])
         omega_sq[i] = np.maximum(omega_sq[i],
                                  2.0 * k * (2.0 * (c_prev + c_next)) ** 2 / lightest)
     keep = has_line[0] | has_line[1]

@@ -84,10 +84,10 @@ def term_colours(stencil, node_count):
 
 
 @njit(cache=True, inline="always")
-def _add(node_force, i, scale, fx, fy, fz):
-    node_force[i, 0] += scale * fx
-    node_force[i, 1] += scale * fy
-    node_force[i, 2] += scale * fz
+def _add(node_force, i, fx, fy, fz):
+    node_force[i, 0] += fx
+    node_force[i, 1] += fy
+    node_force[i, 2] += fz
 
 
 @njit(parallel=True, cache=True)
@@ -164,16 +164,16 @@ def bending_node_forces(node_x, stencil, coefficient, stiffness, colour_ptr, nod
             gbz = (px * ay - py * ax) * inv
             # a missing neighbour is the node itself: the term's adds to it follow one
             # another in one thread
-            _add(node_force, i_ap, 1.0, s_a * a_p * nx - gax, s_a * a_p * ny - gay,
+            _add(node_force, i_ap, s_a * a_p * nx - gax, s_a * a_p * ny - gay,
                  s_a * a_p * nz - gaz)
-            _add(node_force, i_an, 1.0, s_a * a_n * nx + gax, s_a * a_n * ny + gay,
+            _add(node_force, i_an, s_a * a_n * nx + gax, s_a * a_n * ny + gay,
                  s_a * a_n * nz + gaz)
-            _add(node_force, i_bp, 1.0, s_b * b_p * nx - gbx, s_b * b_p * ny - gby,
+            _add(node_force, i_bp, s_b * b_p * nx - gbx, s_b * b_p * ny - gby,
                  s_b * b_p * nz - gbz)
-            _add(node_force, i_bn, 1.0, s_b * b_n * nx + gbx, s_b * b_n * ny + gby,
+            _add(node_force, i_bn, s_b * b_n * nx + gbx, s_b * b_n * ny + gby,
                  s_b * b_n * nz + gbz)
             centre = s_a * a_0 + s_b * b_0
-            _add(node_force, i_0, centre, nx, ny, nz)
+            _add(node_force, i_0, centre * nx, centre * ny, centre * nz)
 
 
 @njit(parallel=True, cache=True)
