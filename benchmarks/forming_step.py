@@ -85,7 +85,8 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
             yarn_modulus_factor: float | None = None,
             implicit_contact_sweeps: int | None = None,
             selective_mass_step_factor: float | None = None,
-            kernels: bool = False, bending_rigidity_N_mm: float | None = None) -> dict:
+            kernels: bool = False, bending_rigidity_N_mm: float | None = None,
+            plyply_contact_implicit: bool | None = None) -> dict:
     if checkpoint_dir is None:
         config = FormConfig.model_validate({"mesh": {"element_size_mm": element_size_mm}})
         fabric = load_material("fcim359")
@@ -101,6 +102,9 @@ def measure(element_size_mm: float, steps: int, checkpoint_dir: Path | None = No
     if implicit_contact_sweeps is not None:
         config = with_overrides(config, **{"numerics.implicit_contact_sweeps":
                                            implicit_contact_sweeps})
+    if plyply_contact_implicit is not None:
+        config = with_overrides(config, **{"numerics.plyply_contact_implicit":
+                                           plyply_contact_implicit})
     if selective_mass_step_factor is not None:
         # one way to lengthen the step at a time: the yarns' own stiffness with it
         config = with_overrides(config, **{
@@ -173,6 +177,9 @@ def main() -> None:
                         "factor then 1 unless given)")
     parser.add_argument("--bending-rigidity-n-mm", type=float, default=None,
                         help="the material's [bending] rigidity_N_mm (default: its own)")
+    parser.add_argument("--plyply-contact-implicit", choices=("true", "false"),
+                        default=None, help="numerics.plyply_contact_implicit (default: "
+                        "the config's)")
     parser.add_argument("--kernels", action="store_true",
                         help="also time each compiled kernel the step calls (one more "
                         "round of --steps steps; ns per element-cycle, the rest is "
@@ -188,7 +195,9 @@ def main() -> None:
         r = measure(size, args.steps, checkpoint_dir, args.contact_geometry_every,
                     args.yarn_modulus_factor, args.implicit_contact_sweeps,
                     args.selective_mass_step_factor, args.kernels,
-                    args.bending_rigidity_n_mm)
+                    args.bending_rigidity_n_mm,
+                    None if args.plyply_contact_implicit is None
+                    else args.plyply_contact_implicit == "true")
         ns = r["ns"]
         print(f"| {r['element_size_mm']:g} mm | {r['punch_mm']:.1f} mm | {r['elements']:,} "
               f"| {ns['membrane']:.0f} | {ns['tools']:.0f} "

@@ -344,6 +344,13 @@ class NumericsSection(_Strict):
     plyply_contact_penalty: float | None = Field(
         default=None, gt=0.0, le=0.25, description="α of the ply–ply penalty "
         "(default: contact_penalty)")
+    plyply_contact_implicit: bool = Field(
+        default=False, description="with a step longer than the plain explicit one (yarn "
+        "stiffness or selective mass scaling): the ply–ply normal penalty taken at the "
+        "run's own step, explicitly (false, the default since 2026-12-25: "
+        "plyply_contact_penalty is α of that step and must keep the contact stable on "
+        "its own), or taken at the plain step and corrected implicitly after each "
+        "update (true, the default before), docs/decisions.md")
     contact_stick_penalty: float | None = Field(
         default=None, gt=0.0, le=0.25, description="α of the friction's stick springs, "
         "k = α·m/Δt² (default: that of the penalty they belong to)")

@@ -305,10 +305,11 @@ class Diagnostics:
                                "process down (process.punch_time_ms) or refine the mesh "
                                "where it fails")
     """What to do after a blow-up within the stability estimate."""
-    remedy_long_step: str = ("with a step longer than the plain explicit one, more "
-                             "numerics.implicit_contact_sweeps (e.g. 3), a smaller "
-                             "numerics.selective_mass_step_factor or a larger "
-                             "numerics.yarn_modulus_factor")
+    remedy_long_step: str = ("with a step longer than the plain explicit one, a "
+                             "smaller numerics.plyply_contact_penalty (the explicit "
+                             "ply–ply contact), more numerics.implicit_contact_sweeps "
+                             "(e.g. 3), a smaller numerics.selective_mass_step_factor "
+                             "or a larger numerics.yarn_modulus_factor")
     """Added to remedy_within_step where yarn stiffness scaling or selective mass scaling
     lengthens the step (Model.long_step)."""
 

@@ -37,7 +37,8 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
                     if not line.startswith(("punch_time_ms", "flange_damping_per_s",
                                             "fabric_compaction", "contact_geometry_every",
                                             "yarn_modulus_factor",
-                                            "implicit_contact_sweeps")))
+                                            "implicit_contact_sweeps",
+                                            "plyply_contact_implicit")))
     path = tmp_path / "config.toml"
     path.write_text(old, encoding="utf-8")
     legacy = hs.with_legacy_defaults(FormConfig.model_validate(tomllib.loads(old)), path)
@@ -47,6 +48,7 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
     assert legacy.numerics.contact_geometry_every == 1
     assert legacy.numerics.yarn_modulus_factor == 1.0  # the plain scheme of its time
     assert yarn_modulus_factor(legacy, load_material("fcim359")) == 1.0
+    assert legacy.numerics.plyply_contact_implicit is True  # the default before 2026-12-25
     # a file that names them keeps its values
     path.write_text(text, encoding="utf-8")
     current = hs.with_legacy_defaults(FormConfig.model_validate(tomllib.loads(text)), path)
@@ -54,6 +56,7 @@ def test_a_config_written_before_the_keys_existed_resumes_with_the_old_values(tm
     assert current.tools.fabric_compaction is True
     assert current.numerics.contact_geometry_every == 10
     assert current.numerics.yarn_modulus_factor == 0.1
+    assert current.numerics.plyply_contact_implicit is False
     assert tomllib.loads(text)["numerics"]["implicit_contact_sweeps"] == 1
     assert current.process.punch_time_ms == pytest.approx(
         default_punch_time_s(cfg) * 1e3)

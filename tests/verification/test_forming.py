@@ -38,7 +38,8 @@ def test_clamping_two_plies_balances_force_and_energy():
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.1
 
 
-def _clamp(compaction: bool, yarn_modulus_factor: float | None = None):
+def _clamp(compaction: bool, yarn_modulus_factor: float | None = None,
+           plyply_implicit: bool | None = None):
     """A clamped two-ply stack (20 mm elements, the punch at rest), run through the
     clamping ramp (5.3 ms) and 8 ms more, about six periods of the platen on the
     compacting stack. Returns the setup, the solver and, per ply-1 node beyond the hole
@@ -48,7 +49,9 @@ def _clamp(compaction: bool, yarn_modulus_factor: float | None = None):
         "tools": {"fabric_compaction": compaction},
         "process": {"punch_stroke_mm": 0.001, "frames_mm": [0.001],
                     "punch_time_ms": 100.0},
-        "numerics": {"yarn_modulus_factor": yarn_modulus_factor}})
+        "numerics": {"yarn_modulus_factor": yarn_modulus_factor,
+                     **({} if plyply_implicit is None
+                        else {"plyply_contact_implicit": plyply_implicit})}})
     su = hs.build(cfg, load_material("fcim359"))
     m = su.model
     r = np.hypot(m.node_X[:, 0], m.node_X[:, 1])
@@ -60,17 +63,26 @@ def _clamp(compaction: bool, yarn_modulus_factor: float | None = None):
     return su, solver, -solver.state.parts["upper"].force_along[ply1 & (r > 0.065)]
 
 
-@pytest.mark.parametrize("yarn_modulus_factor", [1.0, 0.1])
-def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor):
+@pytest.mark.parametrize(("yarn_modulus_factor", "plyply_implicit"),
+                         [(1.0, None), (0.1, None), (0.1, True)],
+                         ids=["plain", "yarn-scaling", "yarn-scaling-implicit-plyply"])
+def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor, plyply_implicit):
     """Under the blank-holder force the platen settles where the two outer half plies
     carry the mean flange pressure by the compaction law: it sinks by h₀ − h(p). In
-    the plain scheme and with the yarn stiffness scaling (the default)."""
-    su, solver, flange = _clamp(True, yarn_modulus_factor)
+    the plain scheme and with the yarn stiffness scaling (the default), its ply–ply
+    contact explicit (the default) or implicit."""
+    su, solver, flange = _clamp(True, yarn_modulus_factor, plyply_implicit)
     law = su.fabric.compaction
     upper = solver.state.parts["upper"]
     bhf = su.control.blank_holder_force_N(solver.state.time_s)
     pressed_area = float(np.sum(su.stage.upper.node_area_m2[upper.normal_force > 0.0]))
-    expected = -(law.free_thickness_m - law.thickness_m(bhf / pressed_area))
+    # plus what the plies sink into each other under the ply–ply penalty (0.4 µm with
+    # the penalty at the plain step, 4 µm explicit at the run's step: 3 % of the sink)
+    (a0, a1), (b0, b1) = su.ply_node_ranges
+    z = solver.state.node_x[:, 2]
+    r = np.hypot(su.model.node_X[a0:a1, 0], su.model.node_X[a0:a1, 1])
+    between = 2.0 * su.stage.contact_offset_m - (z[a0:a1] - z[b0:b1])[r > 0.065]
+    expected = -(law.free_thickness_m - law.thickness_m(bhf / pressed_area)) - np.mean(between)
     assert upper.offset_m == pytest.approx(expected, rel=0.03)
     # the platen still rings a little (its damping ratio is about 0.04)
     assert -np.sum(upper.force_along) == pytest.approx(bhf, rel=0.05)
@@ -81,14 +93,53 @@ def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor):
     # ply–ply contact's implicit correction damps the ringing unbooked (0.41 % at the
     # peak, 0.14 % at the end, docs/decisions.md)
     assert max(e.balance_error_percent for e in solver.stats.energies) < 0.5
-    final = 0.05 if yarn_modulus_factor == 1.0 else 0.2
+    final = 0.2 if yarn_modulus_factor < 1.0 and plyply_implicit else 0.05
     assert solver.stats.energies[-1].balance_error_percent < final
+
+
+def test_explicit_plyply_penalty_is_taken_at_the_runs_step():
+    """With the yarn stiffness scaling and plyply_contact_implicit = false (the
+    defaults), each slot of the clamped stack pushes with k = α·(m/2)/Δt² of the run's
+    step Δt (ten times softer than at the plain step, k·Δt²/m = α/2 per slot: stable
+    explicitly), and no implicit correction acts between the plies."""
+    su, solver, _ = _clamp(True, 0.1)
+    model, state = su.model, solver.state
+    dt = solver.dt
+    # about 1/√0.1 times the plain step (the bending's own bound shortens it a little)
+    assert dt > 3.0 * model.reference_time_step_s
+    alpha = su.config.numerics.contact_penalty
+    offset = 2.0 * su.stage.contact_offset_m
+    checked = 0
+    for k, pair in enumerate(su.stage.ply_pairs):
+        part = state.parts[f"plyply{k}"]
+        assert not pair.correct(model, state, part, dt)
+        x = state.node_x
+        for s, n in enumerate(pair.slave_nodes):
+            pushed = 0.0
+            for j in range(part.contact_elems.shape[1]):
+                c = part.contact_elems[s, j]
+                if c < 0:
+                    continue
+                point = part.contact_weights[s, j] @ x[pair.master_elem_nodes[c]]
+                p = offset - part.contact_normal[s, j] @ (x[n] - point)
+                pushed += max(p, 0.0)
+            if pushed > 0.0:
+                kp = alpha * 0.5 * model.node_mass[n] / dt**2
+                # the forces were taken at the start of the last step, the positions
+                # moved on by one step since (1e-6 here; at the plain step's penalty
+                # the ratio would be ten)
+                assert part.normal_force[s] == pytest.approx(kp * pushed, rel=1e-4)
+                checked += 1
+    assert checked > 20
 
 
 @pytest.mark.parametrize("numerics", [{"yarn_modulus_factor": 1.0},
                                       {"yarn_modulus_factor": 0.1},
+                                      {"yarn_modulus_factor": 0.1,
+                                       "plyply_contact_implicit": True},
                                       {"selective_mass_step_factor": 5.0}],
-                         ids=["plain", "yarn-scaling", "selective-mass"])
+                         ids=["plain", "yarn-scaling", "yarn-scaling-implicit-plyply",
+                              "selective-mass"])
 def test_two_ply_forming_identical_with_one_and_two_threads(numerics):
     # the ply–ply reactions of many slaves meet at the same master nodes: summed per node
     # in slave order, the result must not depend on the thread count (with the yarn

@@ -96,6 +96,10 @@ class PlyPlyContact:
     geometry_margin_m: float = 0.0
     """Elements this much beyond the contact distance keep a slot at an update, so that
     a contact that begins between two updates acts from its first step [m]."""
+    implicit: bool = True
+    """With a step longer than the plain explicit one: the normal penalty taken at the
+    plain step and corrected implicitly after the update (True), or taken at the run's
+    own step and left explicit (False: α must then keep it stable at that step)."""
 
     def __post_init__(self):
         ns = self.slave_nodes.shape[0]
@@ -152,7 +156,7 @@ class PlyPlyContact:
     def apply(self, model, state, part: PlyPlyState, dt: float, offset: float,
               alpha: float, damping: float, stick_alpha: float | None = None) -> None:
         stick = alpha if stick_alpha is None else stick_alpha
-        penalty_dt = penalty_time_step_s(model, dt)
+        penalty_dt = penalty_time_step_s(model, dt) if self.implicit else dt
         self._alpha = alpha
         self._offset = offset
         if penalty_dt < dt:
@@ -196,9 +200,10 @@ class PlyPlyContact:
                                  self.master_node_hi, part.contact_elems,
                                  part.contact_weights, part.node_start, part.entry_slot,
                                  part.entry_weight)
-            slot_inverse_masses(self.slave_nodes, self.master_elem_nodes, node_mass,
-                                part.contact_elems, part.contact_weights,
-                                self.slot_inverse_mass)
+            if self.implicit:  # (the explicit contact has no correction to weigh)
+                slot_inverse_masses(self.slave_nodes, self.master_elem_nodes, node_mass,
+                                    part.contact_elems, part.contact_weights,
+                                    self.slot_inverse_mass)
             part.lists_valid = True
 
     def _scatter(self, part: PlyPlyState, node_mass, slave_force, slot_force,
@@ -216,7 +221,7 @@ class PlyPlyContact:
         the plain explicit scheme. ``sweep`` 0 starts the step's correction, later
         sweeps refine it. True if it corrected."""
         penalty_dt = penalty_time_step_s(model, dt)
-        if not penalty_dt < dt:
+        if not (self.implicit and penalty_dt < dt):
             return False
         if sweep == 0:
             self.slot_lambda[:] = 0.0

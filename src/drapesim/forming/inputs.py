@@ -92,6 +92,7 @@ LEGACY_DEFAULTS = {
     ("numerics", "implicit_contact_sweeps"): lambda raw: 1,
     ("numerics", "yarn_modulus_factor"): lambda raw: 1.0,
     ("numerics", "selective_mass_step_factor"): lambda raw: 1.0,
+    ("numerics", "plyply_contact_implicit"): lambda raw: True,
 }
 """What runs used before config.toml named these keys: a resolved config.toml without
 one resumes with this value, not with today's default."""

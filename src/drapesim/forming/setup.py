@@ -211,6 +211,7 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
                 friction=config.process.friction_fabric_fabric, element_size_m=h,
                 node_count=n, side=side, contact_distance_m=t,
                 geometry_every=num.contact_geometry_every,
+                implicit=num.plyply_contact_implicit,
                 # updated every step, no slot is needed for a contact not yet begun: a
                 # margin would only let such elements take the MAX_ACTIVE slots
                 geometry_margin_m=(GEOMETRY_MARGIN * t if num.contact_geometry_every > 1
