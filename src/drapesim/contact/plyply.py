@@ -218,7 +218,8 @@ class PlyPlyContact:
     def correct(self, model, state, part: PlyPlyState, dt: float, sweep: int = 0) -> bool:
         """After the update: the normal penalty made implicit where it is stiffer than
         the step allows explicitly (kernels.plyply.plyply_implicit_impulses); nothing in
-        the plain explicit scheme. ``sweep`` 0 starts the step's correction, later
+        the plain explicit scheme or with ``implicit`` False (the penalty then taken at
+        the run's step). ``sweep`` 0 starts the step's correction, later
         sweeps refine it. True if it corrected."""
         penalty_dt = penalty_time_step_s(model, dt)
         if not (self.implicit and penalty_dt < dt):
