@@ -247,7 +247,9 @@ def build(config: FormConfig, fabric: Fabric) -> FormingSetup:
 GEOMETRY_MARGIN = 0.1
 """Between ply–ply geometry updates, elements up to this share of the contact distance
 beyond it keep their slot (at the 1 mm reference step, 40 µm in ten steps is a closing
-speed of 10 m/s, far above any in forming)."""
+speed of 10 m/s; at f = 0.1's step, about three times longer, 3.3 m/s at 1 mm and
+1.7 m/s at 10 mm elements; the reference case's energy balance, ≤ 0.05 %, shows no
+missed contact)."""
 
 
 IMPLICIT_SWEEPS_BELOW_0_1 = 3
