@@ -76,8 +76,9 @@ def test_compaction_clamps_to_the_laws_thickness(yarn_modulus_factor, plyply_imp
     upper = solver.state.parts["upper"]
     bhf = su.control.blank_holder_force_N(solver.state.time_s)
     pressed_area = float(np.sum(su.stage.upper.node_area_m2[upper.normal_force > 0.0]))
-    # plus what the plies sink into each other under the ply–ply penalty (0.4 µm with
-    # the penalty at the plain step, 4 µm explicit at the run's step: 3 % of the sink)
+    # plus what the plies sink into each other under the ply–ply penalty (on the mean
+    # 0.26 µm with the penalty at the plain step, 2.5 µm explicit at the run's step:
+    # 2.1 % of the 117 µm sink)
     (a0, a1), (b0, b1) = su.ply_node_ranges
     z = solver.state.node_x[:, 2]
     r = np.hypot(su.model.node_X[a0:a1, 0], su.model.node_X[a0:a1, 1])
@@ -126,7 +127,7 @@ def test_explicit_plyply_penalty_is_taken_at_the_runs_step():
             if pushed > 0.0:
                 kp = alpha * 0.5 * model.node_mass[n] / dt**2
                 # the forces were taken at the start of the last step, the positions
-                # moved on by one step since (1e-6 here; at the plain step's penalty
+                # moved on by one step since (7.5e-7 here; at the plain step's penalty
                 # the ratio would be ten)
                 assert part.normal_force[s] == pytest.approx(kp * pushed, rel=1e-4)
                 checked += 1

@@ -153,10 +153,15 @@ class PlyPlyContact:
         part.friction_force[part.pair < 0] = 0.0
         part.steps_since = 0
 
+    def _penalty_dt(self, model, dt: float) -> float:
+        """The step the normal penalty is taken at: the plain explicit one of the model
+        where the implicit correction makes up for a longer run step, else the run's."""
+        return penalty_time_step_s(model, dt) if self.implicit else dt
+
     def apply(self, model, state, part: PlyPlyState, dt: float, offset: float,
               alpha: float, damping: float, stick_alpha: float | None = None) -> None:
         stick = alpha if stick_alpha is None else stick_alpha
-        penalty_dt = penalty_time_step_s(model, dt) if self.implicit else dt
+        penalty_dt = self._penalty_dt(model, dt)
         self._alpha = alpha
         self._offset = offset
         if penalty_dt < dt:
@@ -221,8 +226,8 @@ class PlyPlyContact:
         the plain explicit scheme or with ``implicit`` False (the penalty then taken at
         the run's step). ``sweep`` 0 starts the step's correction, later
         sweeps refine it. True if it corrected."""
-        penalty_dt = penalty_time_step_s(model, dt)
-        if not (self.implicit and penalty_dt < dt):
+        penalty_dt = self._penalty_dt(model, dt)
+        if not penalty_dt < dt:
             return False
         if sweep == 0:
             self.slot_lambda[:] = 0.0
